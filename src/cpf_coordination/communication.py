@@ -1,0 +1,247 @@
+"""The logic-based communication system of one agent, as a transport-agnostic state machine.
+
+Two protocols (Section III.C of the paper):
+
+* `broadcast` (no delay): one internal estimator gamma_hat_i, exactly the estimate every
+  neighbour holds of i. At a step where S_i >= 1 the agent broadcasts its state and resets the
+  internal estimator; a receiver resets its copy when the packet is delivered.
+* `delayed` (SPEC D5): one internal estimator per link. A DATA packet is unicast to one
+  neighbour l; l measures tau = t_receive - t_k from the time tag, echoes tau back, and both
+  l's copy and i's internal estimator for link l switch to the packet's prediction at the agreed
+  instant  t_switch = t_k + 2 tau + tau_bar  (eq. (20), SPEC D4; `switch_time`). One packet per
+  link is outstanding at a time: the link is busy from the send until the switch, or until the
+  echo times out (then the packet counts as lost and the agent transmits afresh).
+
+Per step the caller does: `receive(t, p)` for each delivered packet (in `Packet.order_key`
+order), then `step(t, state)` which applies due switches and timeouts, evaluates the trigger and
+returns the DATA packets to send; `receive` returns the echoes to send. Every packet carries
+the full state, so any delivered packet resynchronizes its link.
+
+Malformed or unexpected packets are rejected and counted by reason, never applied.
+"""
+from __future__ import annotations
+
+import math
+from collections import Counter, deque
+from dataclasses import dataclass, field
+
+from .estimators import Estimate, EstimatorModel, Trigger, estimate_from
+from .packets import BROADCAST, Kind, Packet
+
+TIME_TOL = 1e-9  # comparisons of sim times computed by different agents from the same floats
+
+
+def switch_time(data_stamp: float, delay: float, tau_bar: float) -> float:
+    """Agreed switch instant t_k + 2 tau_k + tau_bar; sender and receiver evaluate this same
+    expression on the same floats, so they switch at the same step."""
+    return data_stamp + 2.0 * delay + tau_bar
+
+
+@dataclass(frozen=True)
+class DelayProtocol:
+    """Parameters of the delayed-link protocol.
+
+    tau_bar  a-priori bound on |tau^{li} - tau^{il}| (the paper's assumption)
+    tau_max  largest one-way delay the link model can produce
+    dt       step of the discrete-time implementation: a delay is realized as a whole number of
+             steps (>= 1), so realized delays exceed the model's by less than dt.
+    """
+
+    tau_bar: float
+    tau_max: float
+    dt: float
+
+    @property
+    def echo_timeout(self) -> float:
+        """Send-to-timeout interval: the latest switch (2 realized delays + tau_bar) plus a step."""
+        return 2.0 * (self.tau_max + self.dt) + self.tau_bar + self.dt
+
+    @property
+    def window_steps(self) -> int:
+        """Steps over which the eq. (21) bound integrates |d gamma_tilde| (busy period + 1)."""
+        return math.ceil((self.echo_timeout + self.dt) / self.dt - TIME_TOL) + 1
+
+
+@dataclass
+class _Outstanding:
+    packet: Packet
+    estimate: Estimate
+    switch_at: float | None = None  # known once the echo is in
+
+
+@dataclass
+class _Link:
+    """Agent i's side of link (i, l): its internal estimator for l and the packet in flight."""
+
+    internal: Estimate
+    outstanding: _Outstanding | None = None
+    # |delta gamma_tilde| over the last window_steps steps, for the eq. (21) bound
+    variation: deque = field(default_factory=deque)
+    last_error: float = 0.0
+
+
+@dataclass
+class _Copy:
+    """Agent i's synchronized estimator of neighbour j, and switches scheduled for it."""
+
+    estimate: Estimate
+    last_sequence: int = 0
+    scheduled: list[tuple[float, Estimate]] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class EstimateReport:
+    """Worst internal estimator after the trigger decision (the one closest to its bound)."""
+
+    trigger_index: float
+    error: float
+    bound: float
+
+
+class CommunicationLogic:
+    def __init__(self, me: int, neighbours: tuple[int, ...], *, model: EstimatorModel,
+                 relative_degree: int, trigger: Trigger, priors: dict[int, Packet],
+                 delay: DelayProtocol | None = None):
+        """`priors[j]`: the agreed initial data of agent j (its initial state from the shared
+        scenario), so that every estimator starts synchronized; must include `me`."""
+        if not neighbours:
+            raise ValueError(f"agent {me} has no neighbours")
+        self.me, self.neighbours = me, tuple(neighbours)
+        self.model, self.relative_degree, self.trigger = model, relative_degree, trigger
+        self.delay = delay
+        own = estimate_from(model, relative_degree, priors[me])
+        link_ids = self.neighbours if delay else (BROADCAST,)
+        self.links = {l: _Link(own) for l in link_ids}
+        self.copies = {j: _Copy(estimate_from(model, relative_degree, priors[j]))
+                       for j in self.neighbours}
+        self.sequence = 0
+        self.tx = self.echoes = self.rx = self.timeouts = 0
+        self.rejected: Counter[str] = Counter()
+
+    # -- receiving ---------------------------------------------------------------------------
+    @property
+    def rx_rejected(self) -> int:
+        return sum(self.rejected.values())
+
+    def _reject(self, reason: str) -> list[Packet]:
+        self.rejected[reason] += 1
+        return []
+
+    def receive(self, t: float, p: Packet) -> list[Packet]:
+        """Apply one delivered packet; returns the echoes to send (delayed protocol)."""
+        if not isinstance(p, Packet) or p.kind not in (Kind.DATA, Kind.ECHO):
+            return self._reject("malformed")
+        if not p.is_finite() or p.echoed_delay < 0:
+            return self._reject("non_finite")
+        if p.sender not in self.copies:
+            return self._reject("not_neighbour")
+        if p.receiver not in (self.me, BROADCAST) or (self.delay and p.receiver != self.me):
+            return self._reject("wrong_receiver")
+        if p.stamp > t + TIME_TOL:
+            return self._reject("future_stamp")
+        if p.kind is Kind.ECHO:
+            return self._receive_echo(p)
+        copy = self.copies[p.sender]
+        if p.sequence <= copy.last_sequence:
+            return self._reject("stale_sequence")
+        copy.last_sequence = p.sequence
+        self.rx += 1
+        estimate = estimate_from(self.model, self.relative_degree, p)
+        if self.delay is None:
+            copy.estimate = estimate
+            return []
+        tau = t - p.stamp
+        copy.scheduled.append((switch_time(p.stamp, tau, self.delay.tau_bar), estimate))
+        copy.scheduled.sort(key=lambda s: s[0])
+        self.echoes += 1
+        return [Packet(stamp=t, sender=self.me, receiver=p.sender, sequence=p.sequence,
+                       kind=Kind.ECHO, echoed_delay=tau, data_stamp=p.stamp)]
+
+    def _receive_echo(self, p: Packet) -> list[Packet]:
+        link = self.links.get(p.sender) if self.delay else None
+        out = link.outstanding if link else None
+        if out is None or out.packet.sequence != p.sequence or out.packet.stamp != p.data_stamp \
+                or out.switch_at is not None:
+            return self._reject("unexpected_echo")
+        self.rx += 1
+        out.switch_at = switch_time(p.data_stamp, p.echoed_delay, self.delay.tau_bar)
+        return []
+
+    # -- stepping ----------------------------------------------------------------------------
+    def _apply_due(self, t: float) -> None:
+        for copy in self.copies.values():
+            while copy.scheduled and copy.scheduled[0][0] <= t + TIME_TOL:
+                copy.estimate = copy.scheduled.pop(0)[1]
+        if self.delay is None:
+            return
+        for link in self.links.values():
+            out = link.outstanding
+            if out is None:
+                continue
+            if out.switch_at is not None and out.switch_at <= t + TIME_TOL:
+                link.internal, link.outstanding = out.estimate, None
+            elif out.switch_at is None and t >= out.packet.stamp + self.delay.echo_timeout - TIME_TOL:
+                link.outstanding = None   # echo lost (or data lost): transmit afresh
+                self.timeouts += 1
+
+    def _data(self, t: float, gamma: float, gamma_dot: float, v_r: float, v_tilde: float,
+              omega_bar: float, receiver: int) -> Packet:
+        self.sequence += 1
+        self.tx += 1
+        return Packet(stamp=t, sender=self.me, receiver=receiver, sequence=self.sequence,
+                      kind=Kind.DATA, gamma=gamma, gamma_dot=gamma_dot, v_r=v_r,
+                      v_tilde=v_tilde, omega_bar=omega_bar)
+
+    def step(self, t: float, gamma: float, gamma_dot: float, v_r: float, v_tilde: float,
+             omega_bar: float) -> list[Packet]:
+        """Apply due switches and timeouts, then run the trigger; returns DATA packets to send."""
+        self._apply_due(t)
+        sent = []
+        for l, link in self.links.items():
+            if link.outstanding is not None:
+                continue
+            e = link.internal.at(t) - gamma
+            if self.trigger.index(e, link.internal.rate - gamma_dot) >= 1.0:
+                p = self._data(t, gamma, gamma_dot, v_r, v_tilde, omega_bar, l)
+                estimate = estimate_from(self.model, self.relative_degree, p)
+                if self.delay is None:
+                    link.internal = estimate          # no delay: reset at once
+                else:
+                    link.outstanding = _Outstanding(p, estimate)
+                sent.append(p)
+        return sent
+
+    # -- what the coordination controller and the monitors read ------------------------------
+    def neighbour_estimates(self, t: float) -> tuple[list[float], list[float]]:
+        """(gamma_hat_j(t), gamma_hat_dot_j) for j in `neighbours` order."""
+        copies = [self.copies[j].estimate for j in self.neighbours]
+        return [c.at(t) for c in copies], [c.rate for c in copies]
+
+    def internal_estimates(self, t: float) -> dict[int, float]:
+        """gamma_hat_i as held for each link (key BROADCAST in the no-delay protocol)."""
+        return {l: link.internal.at(t) for l, link in self.links.items()}
+
+    def report(self, t: float, gamma: float, gamma_dot: float) -> EstimateReport:
+        """After the trigger decision: the internal estimator closest to violating its bound.
+
+        No delay: |gamma_tilde| <= 1/sqrt(c) (10). Delayed: eq. (21), in discrete form
+        |gamma_tilde(t)| <= 1/sqrt(c) + sum of |gamma_tilde(t_m) - gamma_tilde(t_(m-1))| over the
+        last `window_steps` steps: it holds when every link's busy period (send to switch) is
+        shorter than the window, i.e. when the protocol does switch in time. Call once per step.
+        """
+        eps = self.trigger.bound
+        worst = None
+        for link in self.links.values():
+            e = link.internal.at(t) - gamma
+            bound = eps
+            if self.delay is not None:
+                link.variation.append(abs(e - link.last_error))
+                link.last_error = e
+                if len(link.variation) > self.delay.window_steps:
+                    link.variation.popleft()
+                bound += sum(link.variation)
+            candidate = EstimateReport(self.trigger.index(e, link.internal.rate - gamma_dot),
+                                       abs(e), bound)
+            if worst is None or candidate.error - candidate.bound > worst.error - worst.bound:
+                worst = candidate
+        return worst

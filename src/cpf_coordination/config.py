@@ -1,0 +1,126 @@
+"""Checked access to configuration dictionaries (scenario YAML, parameter files).
+
+Every error names the file, the dotted key, the offending value and what was expected, so a
+bad scenario is refused before anything runs. `Section` wraps one mapping; `finish()` refuses
+keys nobody read (a typo in a key is an error, not a silently ignored setting).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+_MISSING = object()
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing, malformed or out of range."""
+
+    def __init__(self, file: str | None, key: str, value: Any, expected: str):
+        self.file, self.key, self.value, self.expected = file, key, value, expected
+        where = f"{file}: " if file else ""
+        shown = "<missing>" if value is _MISSING else repr(value)
+        super().__init__(f"{where}{key or '<top level>'} = {shown}: expected {expected}")
+
+
+class Section:
+    """A view of one mapping of a configuration file, with its dotted key prefix."""
+
+    def __init__(self, data: Any, key: str = "", file: str | None = None):
+        if not isinstance(data, dict):
+            raise ConfigError(file, key, data, "a mapping")
+        self.data, self.key, self.file = data, key, file
+        self._read: set[str] = set()
+
+    # -- helpers ---------------------------------------------------------------------------
+    def path(self, name: str | int) -> str:
+        if isinstance(name, int):
+            return f"{self.key}[{name}]"
+        return f"{self.key}.{name}" if self.key else name
+
+    def error(self, name: str, value: Any, expected: str) -> ConfigError:
+        return ConfigError(self.file, self.path(name), value, expected)
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def raw(self, name: str, default: Any = _MISSING) -> Any:
+        self._read.add(name)
+        if name in self.data:
+            return self.data[name]
+        if default is _MISSING:
+            raise self.error(name, _MISSING, "a value (this key is required)")
+        return default
+
+    # -- typed getters ---------------------------------------------------------------------
+    def number(self, name: str, default: Any = _MISSING, *, positive: bool = False,
+               nonnegative: bool = False, minimum: float | None = None,
+               maximum: float | None = None) -> float:
+        value = self.raw(name, default)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise self.error(name, value, "a finite number")
+        value = float(value)
+        if positive and not value > 0:
+            raise self.error(name, value, "a number > 0")
+        if nonnegative and value < 0:
+            raise self.error(name, value, "a number >= 0")
+        if minimum is not None and value < minimum:
+            raise self.error(name, value, f"a number >= {minimum}")
+        if maximum is not None and value > maximum:
+            raise self.error(name, value, f"a number <= {maximum}")
+        return value
+
+    def integer(self, name: str, default: Any = _MISSING, *, minimum: int | None = None) -> int:
+        value = self.raw(name, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(name, value, "an integer")
+        if minimum is not None and value < minimum:
+            raise self.error(name, value, f"an integer >= {minimum}")
+        return value
+
+    def string(self, name: str, default: Any = _MISSING) -> str:
+        value = self.raw(name, default)
+        if not isinstance(value, str) or not value:
+            raise self.error(name, value, "a non-empty string")
+        return value
+
+    def boolean(self, name: str, default: Any = _MISSING) -> bool:
+        value = self.raw(name, default)
+        if not isinstance(value, bool):
+            raise self.error(name, value, "true or false")
+        return value
+
+    def choice(self, name: str, options: Sequence[str], default: Any = _MISSING) -> str:
+        value = self.raw(name, default)
+        if value not in options:
+            raise self.error(name, value, "one of " + ", ".join(repr(o) for o in options))
+        return value
+
+    def vector(self, name: str, length: int, default: Any = _MISSING) -> np.ndarray:
+        value = self.raw(name, default)
+        ok = (isinstance(value, (list, tuple)) and len(value) == length
+              and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                      and math.isfinite(v) for v in value))
+        if not ok:
+            raise self.error(name, value, f"a list of {length} finite numbers")
+        return np.array(value, dtype=float)
+
+    def section(self, name: str, default: Any = _MISSING) -> "Section":
+        value = self.raw(name, default)
+        return Section(value, self.path(name), self.file)
+
+    def sections(self, name: str) -> list["Section"]:
+        value = self.raw(name)
+        if not isinstance(value, list) or not value:
+            raise self.error(name, value, "a non-empty list of mappings")
+        return [Section(item, f"{self.path(name)}[{i}]", self.file) for i, item in enumerate(value)]
+
+    def finish(self, also_allowed: Iterable[str] = ()) -> None:
+        """Refuse keys that no getter read (typos must not be ignored)."""
+        unknown = set(self.data) - self._read - set(also_allowed)
+        if unknown:
+            name = sorted(unknown)[0]
+            raise self.error(name, self.data[name],
+                             "no such key here (known keys: "
+                             + ", ".join(sorted(self._read | set(also_allowed))) + ")")

@@ -1,0 +1,179 @@
+"""The communication medium: topology, per-direction delay models, Bernoulli loss, all seeded.
+
+Shared by the in-process runner and the relay node, so both deliver the same packets at the
+same steps. Delivery semantics (the distributed system reproduces exactly these): a packet sent
+at step k over a direction with delay tau is delivered at step
+
+    m = k + max(1, ceil(tau / dt))          (the first step m > k with t_m >= t_k + tau)
+
+Each direction (i -> j) has its own generator seeded from (seed, i, j), drawn in the order in
+which that direction's packets are submitted (`Relay.submit` sorts a step's packets by
+(sender, kind, sequence)), so the outcome does not depend on process scheduling.
+"""
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .graph import Graph
+from .packets import BROADCAST, Packet
+
+_CEIL_TOL = 1e-9
+
+
+class DelayModel:
+    """One direction's delay tau(t) at send time t (seconds)."""
+
+    low: float   # smallest delay the model can produce
+    high: float  # largest
+
+    def delay(self, t: float, rng: np.random.Generator) -> float:
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class NoDelay(DelayModel):
+    low: float = 0.0
+    high: float = 0.0
+
+    def delay(self, t, rng):
+        return 0.0
+
+
+@dataclass(frozen=True)
+class ConstantDelay(DelayModel):
+    value: float
+
+    @property
+    def low(self):
+        return self.value
+
+    high = low
+
+    def delay(self, t, rng):
+        return self.value
+
+
+@dataclass(frozen=True)
+class UniformDelay(DelayModel):
+    """tau ~ U[low, high], independent per packet."""
+
+    low: float
+    high: float
+
+    def delay(self, t, rng):
+        return float(rng.uniform(self.low, self.high))
+
+
+@dataclass(frozen=True)
+class SinusoidDelay(DelayModel):
+    """Time-varying tau(t) = base + amplitude sin(2 pi t / period + phase)."""
+
+    base: float
+    amplitude: float
+    period: float
+    phase: float = 0.0
+
+    @property
+    def low(self):
+        return self.base - self.amplitude
+
+    @property
+    def high(self):
+        return self.base + self.amplitude
+
+    def delay(self, t, rng):
+        return self.base + self.amplitude * math.sin(2.0 * math.pi * t / self.period + self.phase)
+
+
+def delivery_step(step: int, tau: float, dt: float) -> int:
+    return step + max(1, math.ceil(tau / dt - _CEIL_TOL))
+
+
+@dataclass
+class LinkModel:
+    graph: Graph
+    dt: float
+    delays: dict[tuple[int, int], DelayModel]  # every direction (i, j) of every edge
+    loss: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self):
+        self._rng = {d: np.random.default_rng([self.seed, d[0], d[1]]) for d in self.delays}
+
+    @property
+    def has_delay(self) -> bool:
+        return any(not isinstance(m, NoDelay) for m in self.delays.values())
+
+    @property
+    def tau_max(self) -> float:
+        return max(m.high for m in self.delays.values())
+
+    def asymmetry_bound(self, i: int, j: int) -> float:
+        """Largest |tau^{ij} - tau^{ji}| the two directions of link (i, j) can produce."""
+        a, b = self.delays[(i, j)], self.delays[(j, i)]
+        return max(a.high - b.low, b.high - a.low, 0.0)
+
+    def transmit(self, step: int, p: Packet, receiver: int) -> int | None:
+        """Delivery step of packet p to `receiver`, or None when the link loses it."""
+        d = (p.sender, receiver)
+        rng = self._rng[d]
+        if self.loss > 0.0 and rng.random() < self.loss:
+            return None
+        return delivery_step(step, self.delays[d].delay(p.stamp, rng), self.dt)
+
+
+@dataclass
+class RelayCounters:
+    received: int = 0
+    delivered: int = 0
+    lost: int = 0
+    rejected: int = 0  # addressed to an agent that is not a neighbour of the sender
+
+
+@dataclass
+class Relay:
+    """Schedules the packets sent at each step and hands out those due at a step."""
+
+    links: LinkModel
+    counters: RelayCounters = field(default_factory=RelayCounters)
+
+    def __post_init__(self):
+        self._due: dict[int, list[tuple[int, Packet]]] = defaultdict(list)
+
+    def submit(self, step: int, packets: list[Packet]) -> None:
+        """All packets sent at `step` (by every agent), in any order."""
+        for p in sorted(packets, key=Packet.order_key):
+            self.counters.received += 1
+            neighbours = self.links.graph.neighbours(p.sender) \
+                if 0 <= p.sender < self.links.graph.n else ()
+            if p.receiver == BROADCAST:
+                receivers = neighbours
+            elif p.receiver in neighbours:
+                receivers = (p.receiver,)
+            else:
+                self.counters.rejected += 1
+                continue
+            for r in receivers:
+                m = self.links.transmit(step, p, r)
+                if m is None:
+                    self.counters.lost += 1
+                else:
+                    self._due[m].append((r, p))
+
+    def due(self, step: int) -> dict[int, list[Packet]]:
+        """Packets to deliver at `step`, per receiver, in (sender, kind, sequence) order."""
+        inbox: dict[int, list[Packet]] = defaultdict(list)
+        for r, p in self._due.pop(step, []):
+            inbox[r].append(p)
+        for packets in inbox.values():
+            packets.sort(key=Packet.order_key)
+            self.counters.delivered += len(packets)
+        return dict(inbox)
+
+    @property
+    def in_flight(self) -> int:
+        return sum(len(v) for v in self._due.values())

@@ -1,0 +1,50 @@
+"""The coordination packet, transport-agnostic (the ROS message mirrors it field for field)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+BROADCAST = -1  # receiver id of a packet addressed to every neighbour (no-delay protocol)
+
+
+class Kind(IntEnum):
+    DATA = 0  # the sender's coordination state, sent on a trigger event
+    ECHO = 1  # the receiver's acknowledgement carrying the measured delay (delayed protocol)
+
+
+@dataclass(frozen=True)
+class Packet:
+    """One transmission.
+
+    stamp      send time t_k (clocks are synchronized; the header stamp of the ROS message)
+    sender     index of the sending agent; receiver: index of the addressee or BROADCAST
+    sequence   DATA: the sender's transmission counter (strictly increasing per sender);
+               ECHO: the sequence number of the DATA packet being acknowledged
+    gamma, gamma_dot, v_r, v_tilde, omega_bar
+               the sender's coordination state and commanded-rate components at t_k (D2)
+    echoed_delay  ECHO only: tau_k = receive time - stamp of the acknowledged DATA packet
+    data_stamp    ECHO only: stamp t_k of the acknowledged DATA packet
+    """
+
+    stamp: float
+    sender: int
+    receiver: int
+    sequence: int
+    kind: Kind
+    gamma: float = 0.0
+    gamma_dot: float = 0.0
+    v_r: float = 0.0
+    v_tilde: float = 0.0
+    omega_bar: float = 0.0
+    echoed_delay: float = 0.0
+    data_stamp: float = 0.0
+
+    def is_finite(self) -> bool:
+        return all(math.isfinite(v) for v in (self.stamp, self.gamma, self.gamma_dot, self.v_r,
+                                              self.v_tilde, self.omega_bar, self.echoed_delay,
+                                              self.data_stamp))
+
+    def order_key(self) -> tuple[int, int, int]:
+        """The fixed order in which a step's inbox is applied: (sender, kind, sequence)."""
+        return (self.sender, int(self.kind), self.sequence)

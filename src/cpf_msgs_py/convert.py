@@ -1,0 +1,246 @@
+"""Conversions between the ROS-free dataclasses and ROS messages.
+
+- `cpf_coordination.packets.Packet`  <-> `cpf_msgs/msg/CoordinationPacket`
+- `cpf_vehicle.status.VehicleStatus` <-> `cpf_msgs/msg/VehicleStatus`
+- `VehicleStatus` -> `nav_msgs/msg/Odometry`; a (N, 3) array of points -> `nav_msgs/msg/Path`
+
+Time. Header stamps are `builtin_interfaces/Time` (integer seconds + nanoseconds), so a stamp
+is the sim time rounded to the nearest nanosecond and does NOT give back the float the
+simulation used: e.g. t = 3 * 0.05 = 0.15000000000000002 is stamped 0 s 150000000 ns, which
+reads back as 0.15. The lockstep distributed run must reproduce the in-process run bit for
+bit, so the messages also carry the integer lockstep `step`, and the receiver reconstructs
+the time as `step * dt` -- the very expression the runtime uses for t_k -- never from the
+stamp. Senders must therefore stamp packets with t_k = step * dt (the runtime's convention).
+
+rclpy-generated classes are imported inside the functions, so importing this module needs
+no ROS installation.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from cpf_coordination.packets import Kind, Packet
+from cpf_vehicle.status import VehicleStatus
+
+__all__ = ["time_msg", "time_float", "packet_to_msg", "msg_to_packet", "status_to_msg",
+           "msg_to_status", "odometry_from_status", "path_msg"]
+
+_NS = 1_000_000_000
+
+
+def time_msg(t: float):
+    """Sim time `t` (s) -> builtin_interfaces/Time, rounded to the nearest nanosecond."""
+    from builtin_interfaces.msg import Time
+
+    t = float(t)
+    if not math.isfinite(t):
+        raise ValueError(f"cannot stamp a non-finite time {t!r}")
+    sec = math.floor(t)
+    ns = round((t - sec) * 1e9)   # t - floor(t) is exact in binary floating point
+    if ns >= _NS:
+        sec, ns = sec + 1, ns - _NS
+    return Time(sec=int(sec), nanosec=int(ns))
+
+
+def time_float(msg) -> float:
+    """builtin_interfaces/Time (or anything with sec, nanosec) -> seconds as float."""
+    return msg.sec + msg.nanosec / 1e9
+
+
+def _stamp(stamp):
+    """A float time or a builtin_interfaces/Time -> builtin_interfaces/Time."""
+    if hasattr(stamp, "sec") and hasattr(stamp, "nanosec"):
+        return stamp
+    return time_msg(stamp)
+
+
+# --- CoordinationPacket ------------------------------------------------------------------------
+
+def packet_to_msg(packet: Packet, step: int, frame_id: str = ""):
+    """Packet sent at lockstep step `step` -> cpf_msgs/CoordinationPacket.
+
+    header.stamp = packet.stamp rounded to ns (for viewers and `ros2 topic echo`); the exact
+    send time travels as `step` (see the module docstring).
+    """
+    from cpf_msgs.msg import CoordinationPacket
+
+    m = CoordinationPacket()
+    m.header.stamp = time_msg(packet.stamp)
+    m.header.frame_id = frame_id
+    m.step = int(step)
+    m.sender = int(packet.sender)
+    m.receiver = int(packet.receiver)
+    m.sequence = int(packet.sequence)
+    m.kind = int(packet.kind)
+    m.gamma = float(packet.gamma)
+    m.gamma_dot = float(packet.gamma_dot)
+    m.v_r = float(packet.v_r)
+    m.v_tilde = float(packet.v_tilde)
+    m.omega_bar = float(packet.omega_bar)
+    m.echoed_delay = float(packet.echoed_delay)
+    m.data_stamp = float(packet.data_stamp)
+    return m
+
+
+def msg_to_packet(msg, dt: float) -> Packet:
+    """cpf_msgs/CoordinationPacket -> Packet, with stamp = msg.step * dt EXACTLY.
+
+    The header stamp is ignored on purpose: it is rounded to the nanosecond and would break
+    the bit-exact equivalence of the distributed and the in-process runs (module docstring).
+    `data_stamp` and `echoed_delay` are float64 fields and come back exactly.
+    """
+    return Packet(
+        stamp=msg.step * dt,
+        sender=int(msg.sender),
+        receiver=int(msg.receiver),
+        sequence=int(msg.sequence),
+        kind=Kind(msg.kind),
+        gamma=msg.gamma,
+        gamma_dot=msg.gamma_dot,
+        v_r=msg.v_r,
+        v_tilde=msg.v_tilde,
+        omega_bar=msg.omega_bar,
+        echoed_delay=msg.echoed_delay,
+        data_stamp=msg.data_stamp,
+    )
+
+
+# --- VehicleStatus -----------------------------------------------------------------------------
+
+def _vec3(target, values, names=("x", "y", "z")) -> None:
+    v = np.asarray(values, dtype=float).reshape(3)
+    for name, x in zip(names, v):
+        setattr(target, name, float(x))
+
+
+def status_to_msg(status: VehicleStatus, name: str, frame_id: str = "world"):
+    """VehicleStatus -> cpf_msgs/VehicleStatus (header.stamp = status.t rounded to ns)."""
+    from cpf_msgs.msg import VehicleStatus as VehicleStatusMsg
+
+    m = VehicleStatusMsg()
+    m.header.stamp = time_msg(status.t)
+    m.header.frame_id = frame_id
+    m.step = int(status.step)
+    m.vehicle = int(status.vehicle)
+    m.name = str(name)
+    m.gamma = float(status.gamma)
+    m.gamma_dot = float(status.gamma_dot)
+    m.v_tilde = float(status.v_tilde)
+    m.omega_bar = float(status.omega_bar)
+    _vec3(m.position, status.position)
+    _vec3(m.desired, status.desired)
+    w, x, y, z = (float(q) for q in np.asarray(status.orientation, dtype=float).reshape(4))
+    m.orientation.w, m.orientation.x, m.orientation.y, m.orientation.z = w, x, y, z
+    _vec3(m.linear_velocity, status.linear_velocity)
+    _vec3(m.angular_velocity, status.angular_velocity)
+    m.pf_error = float(status.pf_error)
+    m.tracking_error = float(status.tracking_error)
+    m.lyapunov = float(status.lyapunov)
+    m.trigger_index = float(status.trigger_index)
+    m.estimate_error = float(status.estimate_error)
+    m.estimate_bound = float(status.estimate_bound)
+    m.neighbours = [int(j) for j in status.neighbours]
+    m.estimates = [float(e) for e in status.estimates]
+    m.tx = int(status.tx)
+    m.echoes = int(status.echoes)
+    m.rx = int(status.rx)
+    m.rx_rejected = int(status.rx_rejected)
+    m.saturated = bool(status.saturated)
+    return m
+
+
+def msg_to_status(msg, dt: float | None = None) -> VehicleStatus:
+    """cpf_msgs/VehicleStatus -> VehicleStatus; every field round-trips exactly.
+
+    `t`: with `dt` given, t = msg.step * dt exactly (the runtime's t); without it, t is read
+    from the header stamp (nanosecond precision; see the module docstring). The name is in
+    `msg.name` (VehicleStatus has no name field).
+    """
+    t = msg.step * dt if dt is not None else time_float(msg.header.stamp)
+    o = msg.orientation
+    return VehicleStatus(
+        step=int(msg.step),
+        t=t,
+        vehicle=int(msg.vehicle),
+        gamma=msg.gamma,
+        gamma_dot=msg.gamma_dot,
+        v_tilde=msg.v_tilde,
+        omega_bar=msg.omega_bar,
+        position=np.array([msg.position.x, msg.position.y, msg.position.z]),
+        desired=np.array([msg.desired.x, msg.desired.y, msg.desired.z]),
+        orientation=np.array([o.w, o.x, o.y, o.z]),
+        linear_velocity=np.array([msg.linear_velocity.x, msg.linear_velocity.y,
+                                  msg.linear_velocity.z]),
+        angular_velocity=np.array([msg.angular_velocity.x, msg.angular_velocity.y,
+                                   msg.angular_velocity.z]),
+        pf_error=msg.pf_error,
+        tracking_error=msg.tracking_error,
+        lyapunov=msg.lyapunov,
+        trigger_index=msg.trigger_index,
+        estimate_error=msg.estimate_error,
+        estimate_bound=msg.estimate_bound,
+        neighbours=tuple(int(j) for j in msg.neighbours),
+        estimates=tuple(float(e) for e in msg.estimates),
+        tx=int(msg.tx),
+        echoes=int(msg.echoes),
+        rx=int(msg.rx),
+        rx_rejected=int(msg.rx_rejected),
+        saturated=bool(msg.saturated),
+    )
+
+
+# --- nav_msgs ----------------------------------------------------------------------------------
+
+def odometry_from_status(status: VehicleStatus, name: str | None = None,
+                         frame_id: str = "world", child_frame_id: str | None = None):
+    """VehicleStatus -> nav_msgs/Odometry.
+
+    pose = position + orientation in `frame_id`; twist = the body-frame linear and angular
+    velocities, i.e. in `child_frame_id` (default '<name>/base_link', or
+    'vehicle<i>/base_link' without a name), as Odometry prescribes. Covariances are zero.
+    """
+    from nav_msgs.msg import Odometry
+
+    if child_frame_id is None:
+        child_frame_id = f"{name if name else f'vehicle{status.vehicle}'}/base_link"
+    m = Odometry()
+    m.header.stamp = time_msg(status.t)
+    m.header.frame_id = frame_id
+    m.child_frame_id = child_frame_id
+    _vec3(m.pose.pose.position, status.position)
+    w, x, y, z = (float(q) for q in np.asarray(status.orientation, dtype=float).reshape(4))
+    q = m.pose.pose.orientation
+    q.w, q.x, q.y, q.z = w, x, y, z
+    _vec3(m.twist.twist.linear, status.linear_velocity)
+    _vec3(m.twist.twist.angular, status.angular_velocity)
+    return m
+
+
+def path_msg(points: Any, stamp, frame_id: str = "world"):
+    """(N, 3) points -> nav_msgs/Path (every pose stamped `stamp`, identity orientation).
+
+    `stamp`: sim time in seconds or a builtin_interfaces/Time.
+    """
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
+
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"path_msg expects an (N, 3) array of points, got shape {pts.shape}")
+    st = _stamp(stamp)
+    m = Path()
+    m.header.stamp = st
+    m.header.frame_id = frame_id
+    poses = []
+    for x, y, z in pts.tolist():
+        p = PoseStamped()
+        p.header.stamp = st
+        p.header.frame_id = frame_id
+        p.pose.position.x, p.pose.position.y, p.pose.position.z = x, y, z
+        p.pose.orientation.w = 1.0
+        poses.append(p)
+    m.poses = poses
+    return m

@@ -1,0 +1,20 @@
+# One transmission of the logic-based communication system (SPEC sections 1-2).
+# Published by a vehicle only on trigger events (DATA) and as acknowledgements (ECHO).
+
+uint8 DATA=0          # the sender's coordination state, sent on a trigger event
+uint8 ECHO=1          # acknowledgement of a DATA packet carrying the measured delay
+int32 BROADCAST=-1    # receiver id of a packet addressed to every neighbour
+
+std_msgs/Header header  # stamp = send time t_k in sim time (rounded to ns; see step)
+int64 step            # lockstep step k at which the packet was sent (t_k = step * dt exactly)
+int32 sender          # index of the sending vehicle
+int32 receiver        # index of the addressee, or BROADCAST
+int64 sequence        # DATA: sender's transmission counter; ECHO: sequence of the acked DATA
+uint8 kind            # DATA or ECHO
+float64 gamma         # sender's path variable gamma_i at t_k
+float64 gamma_dot     # sender's path-variable rate d(gamma_i)/dt at t_k
+float64 v_r           # sender's formation speed v_r at t_k (commanded-rate component)
+float64 v_tilde       # sender's coordination correction v_tilde_i at t_k
+float64 omega_bar     # sender's PF update-law term omega_bar_i at t_k
+float64 echoed_delay  # ECHO only: measured delay tau_k = receive time - data_stamp (s)
+float64 data_stamp    # ECHO only: send time t_k of the acknowledged DATA packet (s)

@@ -1,0 +1,6 @@
+# Lockstep: clock -> all participants. Starts step k.
+
+int64 step               # step index k
+float64 t                # sim time t_k of the start of the step (s)
+string[] vehicles        # vehicle names, the order of inbox_counts
+uint32[] inbox_counts    # packets the relay delivered for this step, per vehicle in vehicles order

@@ -1,0 +1,29 @@
+# State of one vehicle after a step's trigger decision, published every step.
+# Counters (tx, echoes, rx, rx_rejected) are cumulative since the start of the run.
+
+std_msgs/Header header  # stamp = sim time t = step * dt (rounded to ns)
+int64 step                # lockstep step k
+int32 vehicle             # vehicle index i
+string name               # vehicle name (its namespace, e.g. auv1)
+float64 gamma             # path variable gamma_i
+float64 gamma_dot         # path-variable rate d(gamma_i)/dt
+float64 v_tilde           # coordination correction v_tilde_i
+float64 omega_bar         # PF update-law term omega_bar_i
+geometry_msgs/Point position    # vehicle position z_i (world frame, m)
+geometry_msgs/Point desired     # desired path point z_di(gamma_i) (world frame, m)
+geometry_msgs/Quaternion orientation  # attitude, unit quaternion (body to world)
+geometry_msgs/Vector3 linear_velocity   # linear velocity (body frame for AUVs, m/s)
+geometry_msgs/Vector3 angular_velocity  # angular velocity (body frame, rad/s)
+float64 pf_error          # path-following error |z_i - z_di(gamma_i)| (m)
+float64 tracking_error    # controller error |e_i| (m)
+float64 lyapunov          # PF controller Lyapunov function V_i
+float64 trigger_index     # communication index S_i, max over internal estimators
+float64 estimate_error    # max over internal estimators of |gamma_hat_i - gamma_i|
+float64 estimate_bound    # the bound estimate_error must respect (1/sqrt(c_i) or eq. (21))
+int32[] neighbours        # neighbour indices j in N_i
+float64[] estimates       # estimates gamma_hat_j held for each neighbour, same order
+uint64 tx                 # DATA packets sent
+uint64 echoes             # ECHO packets sent
+uint64 rx                 # packets received and applied
+uint64 rx_rejected        # packets received and rejected (stale, out of order, not finite)
+bool saturated            # true when an actuator limit clipped the control this step

@@ -1,0 +1,201 @@
+"""Run analysis: the error signals of the paper's Fig. 3 and the `summary.json` of a run folder.
+
+Everything here is a pure function of a `RunSeries` (plus the scenario's graph, offsets and
+windows), so an in-process run and a replayed recording are summarised by the same code.
+
+Conventions (SPEC section 6):
+
+* **PF error** at step k: ``sum_i pf_error[k, i]`` = sum_i |p_i - p_di(gamma_i)| (metres).
+* **Coordination error** at step k: ``sum_{(i,j) in E} |(gamma_i - off_i) - (gamma_j - off_j)|``,
+  i.e. |gamma_i - gamma_j - dgamma_ij| with dgamma_ij = off_i - off_j (gamma units). Edges are
+  0-based vehicle indices, each undirected edge listed once.
+* **Windows are half-open, [t0, t1)**, for samples and packets alike: a sample or a packet at
+  time t belongs to the window iff t0 <= t < t1. A packet sent exactly at t1 therefore belongs
+  to the *next* window, so adjacent windows ([100,150), [150,250)) partition time without
+  counting anything twice. Comparisons carry a tolerance of 1e-6 * dt so that a time stamp
+  that is k*dt up to rounding (150.00000000000003) is treated as exactly on the boundary.
+  A packet's time is its send stamp (`packets["t"]`).
+* **estimate_bound_violations** counts (step, vehicle) pairs with
+  ``estimate_error > estimate_bound + 1e-9`` (the `VehicleStatus.bound_violated` test): a step at
+  which two vehicles violate the bound counts twice. Zero means the invariant (10) held.
+* Transmission counts (`tx`, `tx_total`, window `tx`) count DATA packets of the packets table;
+  with per-link unicast (delayed protocol) one trigger event to two neighbours is two packets.
+  `broadcast_fraction` = tx_total / (n_vehicles * n_steps), the share of what sending a packet
+  at every step would cost.
+* Values that cannot be computed (a window without samples, a non-finite statistic) are
+  ``None`` (JSON null), never NaN, so `summary.json` is strict JSON.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from cpf_sim.series import PACKET_DTYPE, RunSeries
+
+DATA, ECHO = 0, 1           # packet kinds (cpf_coordination.packets.Kind)
+BOUND_TOLERANCE = 1e-9      # same as VehicleStatus.bound_violated
+_TIME_TOL = 1e-6            # boundary tolerance, as a fraction of dt
+
+
+# ----------------------------------------------------------------------------- signals
+def pf_error_total(series: RunSeries) -> np.ndarray:
+    """(K,) overall path-following error sum_i |p_i - p_di| (metres)."""
+    return np.asarray(series.data["pf_error"], dtype=float).sum(axis=1)
+
+
+def _check_edges(edges: Sequence[tuple[int, int]], n: int) -> list[tuple[int, int]]:
+    out = []
+    for e in edges:
+        i, j = (int(e[0]), int(e[1]))
+        if not (0 <= i < n and 0 <= j < n) or i == j:
+            raise ValueError(f"edge {tuple(e)} is not a pair of distinct vehicle indices in 0..{n - 1}")
+        out.append((i, j))
+    return out
+
+
+def coordination_error(series: RunSeries, edges: Sequence[tuple[int, int]],
+                       offsets: np.ndarray | Sequence[float] | None = None) -> np.ndarray:
+    """(K,) sum over edges (i, j) of |(gamma_i - off_i) - (gamma_j - off_j)|."""
+    gamma = np.asarray(series.data["gamma"], dtype=float)
+    n = gamma.shape[1]
+    off = np.zeros(n) if offsets is None else np.asarray(offsets, dtype=float).reshape(-1)
+    if off.shape != (n,):
+        raise ValueError(f"offsets has shape {off.shape}, expected ({n},)")
+    shifted = gamma - off
+    err = np.zeros(gamma.shape[0])
+    for i, j in _check_edges(edges, n):
+        err += np.abs(shifted[:, i] - shifted[:, j])
+    return err
+
+
+def _packets(series: RunSeries, kind: int) -> np.ndarray:
+    p = series.packets
+    if p is None or len(p) == 0:
+        return np.zeros(0, dtype=PACKET_DTYPE)
+    return p[p["kind"] == kind]
+
+
+def communication_signal(series: RunSeries) -> np.ndarray:
+    """(K, n) int array sigma_i(t_k) in {0, 1}, toggling at each DATA transmission of i.
+
+    sigma[k, i] = (number of transmission events of i at steps <= k) mod 2, where a transmission
+    event is a step at which i sent at least one DATA packet. (With the no-delay broadcast
+    protocol that is one packet per event; with per-link unicast a trigger that sends the same
+    state to two neighbours in one step toggles sigma once, not twice.)
+    """
+    k_steps, n = len(series.t), len(series.names)
+    events = np.zeros((k_steps, n), dtype=np.int64)
+    data = _packets(series, DATA)
+    if len(data):
+        steps = data["step"].astype(np.int64)
+        senders = data["sender"].astype(np.int64)
+        ok = (steps >= 0) & (steps < k_steps) & (senders >= 0) & (senders < n)
+        events[steps[ok], senders[ok]] = 1          # one event per (step, sender)
+    return (np.cumsum(events, axis=0) % 2).astype(np.int64)
+
+
+def bound_violations(series: RunSeries) -> np.ndarray:
+    """(K, n) bool: estimate_error > estimate_bound + 1e-9 (NaN compares false)."""
+    err = np.asarray(series.data["estimate_error"], dtype=float)
+    bound = np.asarray(series.data["estimate_bound"], dtype=float)
+    with np.errstate(invalid="ignore"):
+        return err > bound + BOUND_TOLERANCE
+
+
+def window_mask(t: np.ndarray, t0: float, t1: float, dt: float) -> np.ndarray:
+    """Boolean mask of times in the half-open window [t0, t1) (tolerance 1e-6 * dt)."""
+    tol = _TIME_TOL * dt
+    t = np.asarray(t, dtype=float)
+    return (t >= t0 - tol) & (t < t1 - tol)
+
+
+# ----------------------------------------------------------------------------- summary
+def _f(x: Any) -> float | None:
+    """Plain float, None if not finite."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _stats(x: np.ndarray) -> tuple[float | None, float | None]:
+    if x.size == 0:
+        return None, None
+    return _f(np.max(x)), _f(np.mean(x))
+
+
+def summarize(series: RunSeries, *, scenario: str, mode: str, seed: int, t_final: float,
+              edges: Sequence[tuple[int, int]], offsets: np.ndarray | Sequence[float] | None,
+              windows: Mapping[str, tuple[float, float]], wall_s: float) -> dict:
+    """The content of `summary.json` (SPEC section 6), keys in the SPEC's order.
+
+    Extra keys beyond the SPEC minimum: `broadcast_fraction`, `steps`, per-vehicle `echoes`
+    and per-window `tx_rate` (DATA packets per second of window length).
+    """
+    names = list(series.names)
+    n, k_steps = len(names), len(series.t)
+    t = np.asarray(series.t, dtype=float)
+    dt = float(series.dt)
+    data = _packets(series, DATA)
+    echo = _packets(series, ECHO)
+
+    pf = pf_error_total(series)
+    ce = coordination_error(series, edges, offsets)
+    wall_s = float(wall_s)
+
+    vehicles: dict[str, dict] = {}
+    for i, name in enumerate(names):
+        vehicles[name] = {
+            "tx": int(np.count_nonzero(data["sender"] == i)),
+            "rx": int(series.data["rx"][-1, i]) if k_steps else 0,
+            "rx_rejected": int(series.data["rx_rejected"][-1, i]) if k_steps else 0,
+            "echoes": int(np.count_nonzero(echo["sender"] == i)),
+            "pf_error_final": _f(series.data["pf_error"][-1, i]) if k_steps else None,
+            "gamma_final": _f(series.data["gamma"][-1, i]) if k_steps else None,
+        }
+
+    win: dict[str, dict] = {}
+    data_t = data["t"].astype(float)
+    for wname, (t0, t1) in windows.items():
+        t0, t1 = float(t0), float(t1)
+        if not t1 > t0:
+            raise ValueError(f"window {wname!r}: t1 = {t1} must exceed t0 = {t0}")
+        m = window_mask(t, t0, t1, dt)
+        tx = int(np.count_nonzero(window_mask(data_t, t0, t1, dt)))
+        pf_max, pf_mean = _stats(pf[m])
+        ce_max, ce_mean = _stats(ce[m])
+        win[str(wname)] = {
+            "t0": t0, "t1": t1, "tx": tx, "tx_rate": tx / (t1 - t0),
+            "pf_error_max": pf_max, "pf_error_mean": pf_mean,
+            "coord_error_max": ce_max, "coord_error_mean": ce_mean,
+        }
+
+    tx_total = int(len(data))
+    return {
+        "scenario": str(scenario),
+        "mode": str(mode),
+        "seed": int(seed),
+        "t_final": float(t_final),
+        "dt": dt,
+        "wall_s": wall_s,
+        "rtf": (float(t_final) / wall_s) if wall_s > 0 else None,
+        "tx_total": tx_total,
+        "echo_total": int(len(echo)),
+        "lost_total": int(series.lost),
+        "estimate_bound_violations": int(np.count_nonzero(bound_violations(series))),
+        "broadcast_fraction": (tx_total / (n * k_steps)) if n * k_steps else None,
+        "steps": int(k_steps),
+        "vehicles": vehicles,
+        "windows": win,
+    }
+
+
+def write_summary(path: Path | str, summary: dict) -> Path:
+    """Write `summary` as strict JSON (insertion order kept, indent 2, trailing newline)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(summary, indent=2, allow_nan=False)
+    path.write_text(text + "\n", encoding="utf-8")
+    return path

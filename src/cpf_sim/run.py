@@ -1,0 +1,106 @@
+"""`scripts/run_scenario.sh`: run a scenario and leave a run folder (SPEC section 6).
+
+    run_scenario.sh [SCENARIO.yaml] [--mode inprocess|distributed] [--out DIR] [--seed N]
+                    [--t-final S] [--set key=value]...
+
+The scenario is loaded and validated before anything starts; a bad one is refused with an
+error naming the file, the key, the value and what was expected (exit status 2).
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from cpf_coordination.config import ConfigError
+
+from .scenario import DEFAULT_SCENARIO, Scenario, load_scenario
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="run_scenario.sh", description=__doc__.split("\n\n")[0])
+    p.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO),
+                   help=f"scenario YAML (default: {DEFAULT_SCENARIO.name})")
+    p.add_argument("--mode", choices=("inprocess", "distributed"), default="inprocess")
+    p.add_argument("--out", type=Path, help="run folder (default runs/<scenario>-<UTC time>/)")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--t-final", type=float, dest="t_final")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                   help="override a scenario value by its dotted path (repeatable)")
+    return p.parse_args(argv)
+
+
+class ProgressLine:
+    """One self-overwriting line: sim time, real-time factor, transmissions."""
+
+    def __init__(self, scenario: Scenario, stream=sys.stderr, period: float = 0.5):
+        self.scenario, self.stream, self.period = scenario, stream, period
+        self.last = -1.0
+
+    def __call__(self, step: int, wall: float, tx: int) -> None:
+        final = step == self.scenario.n_steps - 1
+        if not final and wall - self.last < self.period:
+            return
+        self.last = wall
+        t = step * self.scenario.dt
+        rtf = t / wall if wall > 0 else float("inf")
+        self.stream.write(f"\r[cpf] t = {t:8.2f} / {self.scenario.t_final:g} s   "
+                          f"rtf {rtf:7.1f}   tx {tx:6d}")
+        if final:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def default_out(scenario: Scenario) -> Path:
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    return Path("runs") / f"{scenario.name}-{stamp}"
+
+
+def write_run_folder(out: Path, scenario: Scenario, series, mode: str, wall: float) -> dict:
+    """summary.json, series.npz and the figures, all from the series."""
+    from .analysis import summarize, write_summary
+    from .plots import write_figures
+
+    summary = summarize(series, scenario=scenario.name, mode=mode, seed=scenario.seed,
+                        t_final=scenario.t_final, edges=list(scenario.graph.edges),
+                        offsets=scenario.offsets, windows=scenario.windows, wall_s=wall)
+    write_summary(out / "summary.json", summary)
+    series.save(out / "series.npz")
+    write_figures(series, out, edges=list(scenario.graph.edges), offsets=scenario.offsets,
+                  title=scenario.name, windows=scenario.windows)
+    return summary
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario, args.overrides, seed=args.seed,
+                                 t_final=args.t_final)
+    except ConfigError as exc:
+        print(f"[cpf] scenario refused: {exc}", file=sys.stderr)
+        return 2
+    out = args.out or default_out(scenario)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scenario.yaml").write_text(yaml.safe_dump(scenario.data, sort_keys=False))
+    print(f"[cpf] {scenario.name}: {len(scenario.specs)} agents, {scenario.n_steps} steps, "
+          f"mode {args.mode}, seed {scenario.seed} -> {out}", file=sys.stderr)
+    started = time.perf_counter()
+    if args.mode == "inprocess":
+        from .runner import run_inprocess
+        series, wall = run_inprocess(scenario, ProgressLine(scenario))
+    else:
+        from .distributed import run_distributed
+        series, wall = run_distributed(scenario, out, ProgressLine(scenario))
+    summary = write_run_folder(out, scenario, series, args.mode, wall)
+    print(f"[cpf] done in {time.perf_counter() - started:.1f} s: tx {summary['tx_total']}, "
+          f"estimate bound violations {summary['estimate_bound_violations']}; "
+          f"run folder {out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

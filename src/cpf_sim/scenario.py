@@ -1,0 +1,356 @@
+"""Scenario files: load, apply `--set` overrides, validate everything before anything runs.
+
+A `Scenario` holds the checked configuration and builds the ROS-free pieces that the runners
+and nodes use: one `VehicleRuntime` per agent and the `Relay` of the medium. Every error is a
+`ConfigError` naming the file, the key, the value and what was expected.
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from cpf_coordination.communication import CommunicationLogic, DelayProtocol
+from cpf_coordination.config import ConfigError, Section
+from cpf_coordination.estimators import EstimatorModel, Trigger
+from cpf_coordination.graph import Graph
+from cpf_coordination.links import (ConstantDelay, DelayModel, LinkModel, NoDelay, Relay,
+                                    SinusoidDelay, UniformDelay)
+from cpf_coordination.packets import Kind, Packet
+from cpf_vehicle.agent import Agent, StepInput
+from cpf_vehicle.models import agent_from_config
+from cpf_vehicle.runtime import Gains, RateOverride, VehicleRuntime
+
+SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
+DEFAULT_SCENARIO = SCENARIO_DIR / "paper_auv3.yaml"
+
+
+# -- loading and overrides ---------------------------------------------------------------------
+def load_yaml(path: Path) -> dict:
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise ConfigError(str(path), "", None, f"a readable scenario file ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(str(path), "", None, f"valid YAML ({exc})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(str(path), "", data, "a mapping at the top level")
+    return data
+
+
+def apply_override(data: dict, assignment: str, file: str) -> None:
+    """`key.path=value` into the scenario mapping; list items by index or by their `name`."""
+    if "=" not in assignment:
+        raise ConfigError(file, assignment, assignment, "--set KEY=VALUE with a dotted KEY")
+    key, text = assignment.split("=", 1)
+    parts = key.split(".")
+    node = data
+    for depth, part in enumerate(parts[:-1]):
+        node = _child(node, part, ".".join(parts[: depth + 1]), file)
+    last = parts[-1]
+    value = yaml.safe_load(text) if text else None
+    if isinstance(node, list):
+        node[_index(node, last, key, file)] = value
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        raise ConfigError(file, key, node, "a mapping or list to set a key in")
+
+
+def _index(node: list, part: str, key: str, file: str) -> int:
+    if part.lstrip("-").isdigit() and -len(node) <= int(part) < len(node):
+        return int(part)
+    for i, item in enumerate(node):
+        if isinstance(item, dict) and item.get("name") == part:
+            return i
+    raise ConfigError(file, key, part, f"an index below {len(node)} or the name of an item")
+
+
+def _child(node, part: str, key: str, file: str):
+    if isinstance(node, list):
+        return node[_index(node, part, key, file)]
+    if isinstance(node, dict):
+        if part not in node:
+            node[part] = {}
+        return node[part]
+    raise ConfigError(file, key, node, "a mapping or list")
+
+
+# -- the checked scenario ----------------------------------------------------------------------
+@dataclass
+class AgentSpec:
+    name: str
+    agent: Agent
+    gains: Gains
+    trigger: Trigger
+    overrides: tuple[RateOverride, ...]
+
+
+@dataclass
+class Scenario:
+    name: str
+    file: str
+    data: dict                 # the scenario mapping after overrides (what nodes receive)
+    dt: float
+    t_final: float
+    seed: int
+    v_r: float
+    specs: list[AgentSpec]
+    graph: Graph
+    offsets: np.ndarray
+    estimator: EstimatorModel
+    links: LinkModel
+    delay: DelayProtocol | None
+    windows: dict[str, tuple[float, float]]
+
+    @property
+    def names(self) -> list[str]:
+        return [s.name for s in self.specs]
+
+    @property
+    def n_steps(self) -> int:
+        """Steps 0..N are run, N = t_final / dt: the series holds N + 1 instants."""
+        return int(round(self.t_final / self.dt)) + 1
+
+    @property
+    def relative_degree(self) -> int:
+        return self.specs[0].agent.relative_degree
+
+    def priors(self) -> dict[int, Packet]:
+        """The agreed initial data of every agent: its initial coordination state, which every
+        agent can compute from the shared scenario, so that all estimators start synchronized."""
+        out = {}
+        for i, s in enumerate(self.specs):
+            cs = s.agent.coordination_state(0.0, s.agent.initial_state(), StepInput())
+            out[i] = Packet(stamp=0.0, sender=i, receiver=-1, sequence=0, kind=Kind.DATA,
+                            gamma=cs.gamma, gamma_dot=cs.gamma_dot, v_r=cs.v_r,
+                            v_tilde=0.0, omega_bar=cs.omega_bar)
+        return out
+
+    def runtime(self, i: int, priors: dict[int, Packet] | None = None) -> VehicleRuntime:
+        spec = self.specs[i]
+        logic = CommunicationLogic(i, self.graph.neighbours(i), model=self.estimator,
+                                   relative_degree=spec.agent.relative_degree,
+                                   trigger=spec.trigger, priors=priors or self.priors(),
+                                   delay=self.delay)
+        return VehicleRuntime(i, spec.agent, logic, spec.gains, self.offsets, self.dt,
+                              spec.overrides, noise_seed=(self.seed, i, 1))
+
+    def runtimes(self) -> list[VehicleRuntime]:
+        priors = self.priors()
+        return [self.runtime(i, priors) for i in range(len(self.specs))]
+
+    def relay(self) -> Relay:
+        return Relay(LinkModel(self.graph, self.dt, dict(self.links.delays), self.links.loss,
+                               self.seed))
+
+
+def load_scenario(path: Path | str | None = None, overrides: list[str] = (),
+                  seed: int | None = None, t_final: float | None = None) -> Scenario:
+    path = Path(path) if path else DEFAULT_SCENARIO
+    data = load_yaml(path)
+    for assignment in overrides:
+        apply_override(data, assignment, str(path))
+    if seed is not None:
+        data["seed"] = seed
+    if t_final is not None:
+        data["t_final"] = t_final
+    return scenario_from_dict(data, str(path), path.resolve().parent)
+
+
+def scenario_from_dict(data: dict, file: str, base_dir: Path) -> Scenario:
+    data = copy.deepcopy(data)
+    top = Section(data, "", file)
+    name = top.string("name")
+    top.raw("description", "")
+    dt = top.number("dt", positive=True)
+    t_final = top.number("t_final", positive=True)
+    n = t_final / dt
+    if abs(n - round(n)) > 1e-6:
+        raise top.error("t_final", t_final, f"a whole multiple of dt = {dt}")
+    seed = top.integer("seed", 0, minimum=0)
+    v_r = top.number("v_r")
+
+    agent_sections = top.sections("agents")
+    names = []
+    for s in agent_sections:
+        agent_name = s.string("name")
+        if agent_name in names:
+            raise s.error("name", agent_name, "a name not used by another agent")
+        names.append(agent_name)
+    index = {nm: i for i, nm in enumerate(names)}
+
+    graph = _graph(top.section("graph"), index)
+    offsets = _offsets(top.section("formation", {}), index)
+    coordination = top.section("coordination")
+    k_default = coordination.number("k", positive=True)
+    k2_default = coordination.number("k2", 0.0, nonnegative=True)
+    coordination.finish()
+    comm = top.section("communication")
+    estimator = EstimatorModel(comm.choice("estimator", [m.value for m in EstimatorModel],
+                                           EstimatorModel.REFERENCE.value))
+    c_default = comm.number("c", positive=True)
+    c_dot_default = comm.number("c_dot", 0.0, nonnegative=True)
+    comm.finish()
+
+    overrides = _events(top, index, t_final)
+    specs = []
+    for i, s in enumerate(agent_sections):
+        agent = agent_from_config(s, v_r=v_r, base_dir=base_dir)
+        per = s.section("coordination", {})
+        gains = Gains(k=per.number("k", k_default, positive=True),
+                      k2=per.number("k2", k2_default, nonnegative=True))
+        trigger = Trigger(per.number("c", c_default, positive=True),
+                          per.number("c_dot", c_dot_default, nonnegative=True))
+        per.finish()
+        if agent.relative_degree == 2 and not gains.k2 > 0:
+            raise per.error("k2", gains.k2, "k2 > 0 for relative-degree-two agents (law (25))")
+        specs.append(AgentSpec(names[i], agent, gains, trigger, overrides.get(i, ())))
+    degrees = {s.agent.relative_degree for s in specs}
+    if len(degrees) > 1:
+        raise top.error("agents", [s.data.get("model") for s in agent_sections],
+                        "agents of one relative degree (the coordination law is common)")
+
+    links, delay = _links(top.section("links", {}), graph, names, dt)
+    windows = _windows(top.section("windows", {}), t_final)
+    top.finish()
+    return Scenario(name, file, data, dt, t_final, seed, v_r, specs, graph, offsets,
+                    estimator, links, delay, windows)
+
+
+def _graph(section: Section, index: dict[str, int]) -> Graph:
+    raw = section.raw("edges")
+    if not isinstance(raw, list) or not raw:
+        raise section.error("edges", raw, "a non-empty list of [agent, agent] pairs")
+    edges = []
+    for k, edge in enumerate(raw):
+        key = f"edges[{k}]"
+        if not (isinstance(edge, list) and len(edge) == 2):
+            raise section.error(key, edge, "a pair [agent, agent]")
+        for end in edge:
+            if end not in index:
+                raise section.error(key, edge, f"agent names among {sorted(index)} "
+                                               f"('{end}' is not an agent)")
+        if edge[0] == edge[1]:
+            raise section.error(key, edge, "two different agents (no self-loops)")
+        edges.append((index[edge[0]], index[edge[1]]))
+    graph = Graph.from_edges(len(index), edges)
+    if len(graph.edges) != len(edges):
+        raise section.error("edges", raw, "each link listed once")
+    if not graph.is_connected():
+        isolated = [nm for nm, i in index.items() if not graph.neighbours(i)]
+        hint = f" ({', '.join(isolated)} has no link)" if isolated else ""
+        raise section.error("edges", raw, "a connected graph: the paper's theorems require it"
+                            + hint)
+    section.finish()
+    return graph
+
+
+def _offsets(section: Section, index: dict[str, int]) -> np.ndarray:
+    offsets = np.zeros(len(index))
+    for key in list(section.data):
+        if key not in index:
+            raise section.error(key, section.data[key], f"an agent name among {sorted(index)}")
+        offsets[index[key]] = section.number(key)
+    return offsets
+
+
+def _events(top: Section, index: dict[str, int], t_final: float) -> dict[int, tuple]:
+    out: dict[int, list[RateOverride]] = {}
+    if not top.has("events"):
+        return {}
+    raw = top.raw("events")
+    if not isinstance(raw, list):
+        raise top.error("events", raw, "a list of events")
+    for k, item in enumerate(raw):
+        e = Section(item, f"events[{k}]", top.file)
+        e.choice("type", ("limit_gamma_rate",))
+        agent = e.raw("agent")
+        if agent not in index:
+            raise e.error("agent", agent, f"an agent name among {sorted(index)}")
+        t0 = e.number("t0", nonnegative=True)
+        t1 = e.number("t1")
+        if not t1 > t0:
+            raise e.error("t1", t1, f"a time after t0 = {t0}")
+        rate = e.number("rate")
+        e.finish()
+        out.setdefault(index[agent], []).append(RateOverride(t0, t1, rate))
+    return {i: tuple(v) for i, v in out.items()}
+
+
+def _delay_model(s: Section) -> DelayModel:
+    kind = s.choice("model", ("none", "constant", "uniform", "sinusoid"))
+    if kind == "none":
+        model: DelayModel = NoDelay()
+    elif kind == "constant":
+        model = ConstantDelay(s.number("value", nonnegative=True))
+    elif kind == "uniform":
+        low = s.number("low", nonnegative=True)
+        high = s.number("high")
+        if high < low:
+            raise s.error("high", high, f"a number >= low = {low}")
+        model = UniformDelay(low, high)
+    else:
+        base = s.number("base", nonnegative=True)
+        amplitude = s.number("amplitude", 0.0, nonnegative=True)
+        if amplitude > base:
+            raise s.error("amplitude", amplitude, f"at most base = {base} (delays are >= 0)")
+        model = SinusoidDelay(base, amplitude, s.number("period", positive=True),
+                              s.number("phase", 0.0))
+    s.finish()
+    return model
+
+
+def _links(section: Section, graph: Graph, names: list[str], dt: float):
+    default = _delay_model(section.section("delay", {"model": "none"}))
+    delays = {}
+    for i, j in graph.edges:
+        delays[(i, j)] = delays[(j, i)] = default
+    directed = section.section("directed", {})
+    for key in list(directed.data):
+        parts = key.split("->")
+        if len(parts) != 2 or parts[0] not in names or parts[1] not in names:
+            raise directed.error(key, directed.data[key], "a direction 'agent->agent'")
+        d = (names.index(parts[0]), names.index(parts[1]))
+        if d not in delays:
+            raise directed.error(key, directed.data[key], "a direction of a link of the graph")
+        delays[d] = _delay_model(directed.section(key))
+    loss = section.number("loss", 0.0, minimum=0.0, maximum=1.0)
+    if loss >= 1.0:
+        raise section.error("loss", loss, "a probability below 1")
+    links = LinkModel(graph, dt, delays, loss, seed=0)
+    delay = None
+    if links.has_delay:
+        tau_bar = section.number("tau_bar", nonnegative=True)
+        for i, j in graph.edges:
+            need = links.asymmetry_bound(i, j) + dt
+            if tau_bar < need - 1e-12:
+                raise section.error(
+                    "tau_bar", tau_bar,
+                    f">= {need:g}: link {names[i]}-{names[j]} allows delay asymmetry "
+                    f"{links.asymmetry_bound(i, j):g} s, plus one step dt = {dt:g} s of delay "
+                    "quantization, so that every echo arrives before the agreed switch")
+        delay = DelayProtocol(tau_bar=tau_bar, tau_max=links.tau_max, dt=dt)
+    else:
+        section.raw("tau_bar", None)
+    section.finish()
+    return links, delay
+
+
+def _windows(section: Section, t_final: float) -> dict[str, tuple[float, float]]:
+    windows = {}
+    for key in list(section.data):
+        value = section.raw(key)
+        ok = (isinstance(value, list) and len(value) == 2
+              and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+              and 0 <= value[0] < value[1] <= t_final + 1e-9)
+        if not ok:
+            raise section.error(key, value, f"[t0, t1] with 0 <= t0 < t1 <= t_final = {t_final}")
+        windows[key] = (float(value[0]), float(value[1]))
+    return windows
+

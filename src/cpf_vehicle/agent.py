@@ -1,0 +1,92 @@
+"""What the runtime needs of an agent (a vehicle model closed by its path-following controller).
+
+An agent is a pure description: its continuous state x is a numpy vector owned by the caller.
+The path-following controller owns the gamma dynamics (SPEC D1), so gamma (and, for relative
+degree two, gamma_dot) are components of x. The coordination correction v_tilde is an input,
+held constant over a step by the runtime (it is the output of the discrete communication and
+coordination layer); the PF control law is evaluated inside the integrator stages.
+
+Per-step inputs come in a `StepInput`: `v_tilde`; `rate_override`, the scheduled disturbance
+"this agent can only progress with gamma_dot = rate" (when not None the gamma dynamics are
+replaced by gamma_dot = rate; for relative degree two the gamma_dot state is held, see
+`hold_gamma_rate`); and `noise`, a measurement-noise sample of length `noise_size` drawn by the
+runtime from its seeded generator once per step (None when the agent has no noise).
+"""
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class CoordinationState:
+    """The agent's generalized coordination state and its commanded-rate components (D2)."""
+
+    gamma: float
+    gamma_dot: float
+    v_r: float
+    v_tilde: float
+    omega_bar: float
+
+
+@dataclass(frozen=True)
+class AgentOutputs:
+    """What the runner records of an agent at one instant."""
+
+    position: np.ndarray          # z (3,), planar agents pad with 0
+    desired: np.ndarray           # z_d(gamma) (3,)
+    pf_error: float               # |z - z_d(gamma)|  (metres)
+    tracking_error: float         # |e| of the controller (for the AUV e = R^T(p - p_d) - delta)
+    lyapunov: float               # the PF controller's Lyapunov function
+    orientation: np.ndarray       # unit quaternion (w, x, y, z) for Odometry; identity if planar
+    linear_velocity: np.ndarray   # (3,), body frame for the AUV, inertial for planar agents
+    angular_velocity: np.ndarray  # (3,)
+    saturated: bool               # True when an actuator limit clipped the control
+
+
+@dataclass(frozen=True)
+class StepInput:
+    """Inputs held constant over one integration step."""
+
+    v_tilde: float = 0.0
+    rate_override: float | None = None
+    noise: np.ndarray | None = None
+
+
+class Agent(abc.ABC):
+    relative_degree: int  # 1 (strict-feedback agents, law (18)) or 2 (AUV, law (25))
+    v_r: float            # formation speed (constant speed profile)
+    noise_size: int = 0   # length of the per-step measurement-noise sample (0: no noise)
+    noise_std: np.ndarray | None = None  # its standard deviations, shape (noise_size,)
+
+    @abc.abstractmethod
+    def initial_state(self) -> np.ndarray: ...
+
+    @abc.abstractmethod
+    def dynamics(self, t: float, x: np.ndarray, u: StepInput) -> np.ndarray:
+        """Closed-loop right-hand side dx/dt (PF controller and update law inside)."""
+
+    @abc.abstractmethod
+    def coordination_state(self, t: float, x: np.ndarray, u: StepInput) -> CoordinationState: ...
+
+    @abc.abstractmethod
+    def outputs(self, t: float, x: np.ndarray, u: StepInput) -> AgentOutputs: ...
+
+    def hold_gamma_rate(self, x: np.ndarray, rate: float) -> np.ndarray:
+        """State reset at the start of a rate override (relative degree two sets gamma_dot)."""
+        return x
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """Map the state back onto its manifold after an integration step (e.g. |q| = 1)."""
+        return x
+
+
+def rk4_step(f, t: float, x: np.ndarray, dt: float) -> np.ndarray:
+    """One classical Runge-Kutta step of dx/dt = f(t, x)."""
+    k1 = f(t, x)
+    k2 = f(t + 0.5 * dt, x + 0.5 * dt * k1)
+    k3 = f(t + 0.5 * dt, x + 0.5 * dt * k2)
+    k4 = f(t + dt, x + dt * k3)
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)

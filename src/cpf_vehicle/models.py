@@ -1,0 +1,20 @@
+"""The agent models a scenario can name, each with a `from_config(section, v_r=, base_dir=)`."""
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+
+from cpf_coordination.config import Section
+
+from .agent import Agent
+
+AGENT_MODELS = {
+    "strict_feedback": "cpf_vehicle.strict_feedback",   # Section III of the paper
+    "auv": "cpf_vehicle.auv",                           # Section IV
+}
+
+
+def agent_from_config(section: Section, *, v_r: float, base_dir: Path) -> Agent:
+    model = section.choice("model", tuple(AGENT_MODELS))
+    module = importlib.import_module(AGENT_MODELS[model])
+    return module.from_config(section, v_r=v_r, base_dir=base_dir)

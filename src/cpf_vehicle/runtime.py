@@ -1,0 +1,110 @@
+"""One vehicle's step: communication logic, coordination law, PF controller and integration.
+
+Both the in-process runner and the vehicle node call `VehicleRuntime.step`, so they compute the
+same numbers. Order of operations at step k (t_k = k dt), the one documented order:
+
+ 1. apply the packets delivered for step k, in (sender, kind, sequence) order -> echoes;
+ 2. if a rate override starts at this step, reset the gamma-rate state (`hold_gamma_rate`);
+ 3. coordination law from the neighbours' estimates at t_k -> v_tilde (held over the step);
+ 4. trigger: apply due estimator switches and timeouts, then S_i >= 1 -> DATA packets carrying
+    the state at t_k and the commanded components the vehicle uses over [t_k, t_k+1];
+ 5. record the status at t_k (after the trigger decision);
+ 6. integrate the closed loop with RK4 from t_k to t_(k+1) (PF law evaluated in the stages,
+    v_tilde and the noise sample held), then project the state onto its manifold.
+
+The packets returned (echoes first, then DATA) are "sent at step k"; the medium delivers them
+at a later step (`cpf_coordination.links`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cpf_coordination.communication import CommunicationLogic
+from cpf_coordination.laws import neighbour_rule, second_order_rule
+from cpf_coordination.packets import Packet
+
+from .agent import Agent, StepInput, rk4_step
+from .status import VehicleStatus
+
+
+@dataclass(frozen=True)
+class RateOverride:
+    """Scheduled disturbance: gamma_dot forced to `rate` for t0 <= t < t1 (neighbours not told)."""
+
+    t0: float
+    t1: float
+    rate: float
+
+    def active(self, t: float) -> bool:
+        return self.t0 - 1e-9 <= t < self.t1 - 1e-9
+
+
+@dataclass(frozen=True)
+class Gains:
+    k: float         # k_i of (18) / (25)
+    k2: float = 0.0  # k2_i of (25)
+
+
+class VehicleRuntime:
+    def __init__(self, index: int, agent: Agent, logic: CommunicationLogic, gains: Gains,
+                 offsets: np.ndarray, dt: float, overrides: tuple[RateOverride, ...] = (),
+                 noise_seed: tuple[int, ...] = (0,)):
+        self.index, self.agent, self.logic, self.gains = index, agent, logic, gains
+        self.offset = float(offsets[index])
+        self.neighbour_offsets = [float(offsets[j]) for j in logic.neighbours]
+        self.dt, self.overrides = dt, overrides
+        self.x = agent.initial_state()
+        self.rng = np.random.default_rng(list(noise_seed))
+
+    def _override(self, t: float) -> float | None:
+        for o in self.overrides:
+            if o.active(t):
+                return o.rate
+        return None
+
+    def _coordination(self, t: float, gamma: float, gamma_dot: float) -> float:
+        hat, hat_dot = self.logic.neighbour_estimates(t)
+        hat = [g - off for g, off in zip(hat, self.neighbour_offsets)]
+        gamma = gamma - self.offset
+        if self.agent.relative_degree == 1:
+            return neighbour_rule(self.gains.k, gamma, hat)
+        return second_order_rule(self.gains.k, self.gains.k2, self.agent.v_r, gamma, gamma_dot,
+                                 hat, hat_dot)
+
+    def step(self, k: int, inbox: list[Packet]) -> tuple[list[Packet], VehicleStatus]:
+        t = k * self.dt
+        logic, agent = self.logic, self.agent
+        sent: list[Packet] = []
+        for p in sorted(inbox, key=Packet.order_key):
+            sent += logic.receive(t, p)
+
+        rate = self._override(t)
+        if rate is not None and self._override(t - self.dt) is None:
+            self.x = agent.hold_gamma_rate(self.x, rate)
+        noise = (self.rng.standard_normal(agent.noise_size) * agent.noise_std
+                 if agent.noise_size else None)
+
+        probe = agent.coordination_state(t, self.x, StepInput(0.0, rate, noise))
+        v_tilde = self._coordination(t, probe.gamma, probe.gamma_dot)
+        u = StepInput(v_tilde, rate, noise)
+        cs = agent.coordination_state(t, self.x, u)
+        sent += logic.step(t, cs.gamma, cs.gamma_dot, cs.v_r, cs.v_tilde, cs.omega_bar)
+
+        report = logic.report(t, cs.gamma, cs.gamma_dot)
+        out = agent.outputs(t, self.x, u)
+        hat, _ = logic.neighbour_estimates(t)
+        status = VehicleStatus(
+            step=k, t=t, vehicle=self.index, gamma=cs.gamma, gamma_dot=cs.gamma_dot,
+            v_tilde=v_tilde, omega_bar=cs.omega_bar, position=out.position, desired=out.desired,
+            orientation=out.orientation, linear_velocity=out.linear_velocity,
+            angular_velocity=out.angular_velocity, pf_error=out.pf_error,
+            tracking_error=out.tracking_error, lyapunov=out.lyapunov,
+            trigger_index=report.trigger_index, estimate_error=report.error,
+            estimate_bound=report.bound, neighbours=logic.neighbours, estimates=tuple(hat),
+            tx=logic.tx, echoes=logic.echoes, rx=logic.rx, rx_rejected=logic.rx_rejected,
+            saturated=out.saturated)
+
+        self.x = agent.project(rk4_step(lambda s, x: agent.dynamics(s, x, u), t, self.x, self.dt))
+        return sent, status

@@ -1,0 +1,44 @@
+"""What one vehicle reports after each step (the VehicleStatus message mirrors it)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class VehicleStatus:
+    """State of vehicle `vehicle` at t = step * dt, after that step's trigger decision.
+
+    Counters (tx, echoes, rx, rx_rejected) are cumulative since the start of the run.
+    """
+
+    step: int
+    t: float
+    vehicle: int
+    gamma: float
+    gamma_dot: float
+    v_tilde: float
+    omega_bar: float
+    position: np.ndarray          # (3,)
+    desired: np.ndarray           # (3,) z_d(gamma)
+    orientation: np.ndarray       # (4,) quaternion w, x, y, z
+    linear_velocity: np.ndarray   # (3,)
+    angular_velocity: np.ndarray  # (3,)
+    pf_error: float               # |z - z_d(gamma)|
+    tracking_error: float         # |e|
+    lyapunov: float
+    trigger_index: float          # max over internal estimators of S_i
+    estimate_error: float         # max over internal estimators of |gamma_hat_i - gamma_i|
+    estimate_bound: float         # the bound it must respect (1/sqrt(c), or the eq. (21) bound)
+    neighbours: tuple[int, ...]   # ids j in N_i
+    estimates: tuple[float, ...]  # gamma_hat_j held for each neighbour, same order
+    tx: int
+    echoes: int
+    rx: int
+    rx_rejected: int
+    saturated: bool
+
+    @property
+    def bound_violated(self) -> bool:
+        return self.estimate_error > self.estimate_bound + 1e-9

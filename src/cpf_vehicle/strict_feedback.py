@@ -1,0 +1,449 @@
+"""Planar agents in strict-feedback form with a backstepping maneuvering PF controller.
+
+Paper Section III (model (14) with vector relative degree n = 2, m = 2), controller after
+Skjetne, Fossen & Kokotovic (Automatica 2004), coordination entering through gamma_dot (SPEC D1).
+
+Plant (pure functions of (t, x, u, params), python-control ``nlsys`` style; `plant_rhs`)::
+
+    x1' = x2
+    x2' = b u + f2(x1, x2) + delta(t)                  y = x1 in R^2
+    f2(x1, x2) = -d1 x2 - d3 |x2|^2 x2 + a sin(x1)     (sine element-wise)
+    delta(t)   = A (sin(w t + phi), cos(w t + phi))    (bounded, unknown to the controller)
+
+Path: z_d(gamma) = first two components of the scenario path, z_d', z_d'' its gamma-derivatives;
+v_r constant.
+
+Controller (step 1 and step 2 of backstepping)::
+
+    z1     = x1 - z_d(gamma)
+    alpha1 = -K1 z1 + z_d'(gamma) v_r
+    z2     = x2 - alpha1
+    u      = b^-1 ( -z1 - K2 z2 - f2(x1, x2) + alpha1_dot )
+
+Two choices of ``alpha1_dot`` (``controller.alpha_dot``), both exact; they differ in which
+gamma_dot enters the derivative of alpha1(x1, gamma) = d/dt along x1' = x2:
+
+* ``actual`` (default): the actual gamma_dot, known to the agent,
+      alpha1_dot = -K1 (x2 - z_d' gamma_dot) + z_d'' v_r gamma_dot
+  giving   z1' = -K1 z1 + z2 - z_d' (gamma_dot - v_r),   z2' = -z1 - K2 z2 + delta,
+  and      tau = -z1^T z_d'(gamma).
+  NOTE: this tau is dV1/dgamma with V1 = |z1|^2 / 2 (Skjetne's first tuning function), NOT the
+  partial dV/dgamma of the full V below (that also contains -z2^T (K1 z_d' + v_r z_d'')):
+  because alpha1_dot already uses the actual gamma_dot, the only place where gamma_dot - v_r
+  enters V' is through z1.
+* ``reference`` (Skjetne et al. 2004 as written, paper ref. [17] eq. (35)): v_r in place of
+  gamma_dot, alpha1_dot = -K1 x2 + (K1 z_d' + v_r z_d'') v_r, giving
+      z2' = -z1 - K2 z2 - (K1 z_d' + v_r z_d'') (gamma_dot - v_r) + delta
+  and the second tuning function tau = tau_2 = dV/dgamma = -z1^T z_d' - z2^T (K1 z_d' + v_r z_d'').
+
+In both cases, with V = |z1|^2/2 + |z2|^2/2,
+
+    V' = -K1 |z1|^2 - K2 |z2|^2 + tau (gamma_dot - v_r) + z2^T delta(t).
+
+Path variable and update laws (D1)::
+
+    gamma_dot = v_r + v_tilde + omega_bar          (gamma_dot = rate under a rate override)
+    tracking           omega_bar = 0                          W = V
+    gradient           omega_bar = -mu tau                    W = V
+    filtered_gradient  omega_bar' = -lambda (rho omega_bar + mu tau)  (a state)
+                                                  W = V + omega_bar^2 / (2 lambda mu)
+
+With v_tilde = 0, no override and delta = 0:
+    tracking:  W' = -K1|z1|^2 - K2|z2|^2
+    gradient:  W' = -K1|z1|^2 - K2|z2|^2 - mu tau^2
+    filtered:  W' = -K1|z1|^2 - K2|z2|^2 - (rho/mu) omega_bar^2
+(in general add tau v_tilde + z2^T delta; under an override tau (rate - v_r - omega_bar) +
+z2^T delta for the filtered law, tau (rate - v_r) + z2^T delta otherwise). `lyapunov_rate`
+evaluates this formula; the tests check it against finite differences of W along trajectories.
+
+Sign (D1): an agent behind its target has z1 ~ -c z_d' (c > 0), so tau = c |z_d'|^2 > 0 and the
+gradient law gives omega_bar = -mu tau < 0: gamma slows down.
+
+State layout: x = [x1 (2), x2 (2), gamma] and, for filtered_gradient only, omega_bar at index 5.
+No input limit (``saturated`` is always False).
+
+Scenario section (`from_config`; defaults shown, ``model``/``name``/``coordination`` are read
+elsewhere)::
+
+    path: {type: circle, radius: 7.5, period: 6.283185307179586}   # see paths.path_from_config
+    initial: {x1: [9.0, 1.5], x2: [0.0, 0.0], gamma: 0.0}   # gamma: number or "closest"
+                                                            # omega_bar: 0.0 (filtered only)
+    params: {b: 1.0, d1: 0.5, d3: 0.05, a: 0.2}
+    disturbance: {amplitude: 0.0, frequency: 1.0, phase: 0.0}      # frequency in rad/s
+    controller: {k1: 1.0, k2: 1.0, update_law: tracking, alpha_dot: actual}
+                # gradient: mu (> 0, required); filtered_gradient: mu, lambda (> 0, required),
+                # rho (>= 0, default 1.0); mu/lambda given to a law that does not use them are
+                # validated and ignored
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path as FsPath
+
+import numpy as np
+
+from cpf_coordination.config import ConfigError, Section
+from cpf_vehicle.agent import Agent, AgentOutputs, CoordinationState, StepInput
+from cpf_vehicle.paths import Helix, Line, Path, path_from_config
+
+UPDATE_LAWS = ("tracking", "gradient", "filtered_gradient")
+ALPHA_DOT = ("actual", "reference")
+
+_TRACKING, _GRADIENT, _FILTERED = 0, 1, 2
+_IDENTITY_Q = (1.0, 0.0, 0.0, 0.0)
+
+
+# --------------------------------------------------------------------------------------------
+# Plant: pure functions of (t, x, u, params)
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StrictFeedbackParams:
+    """Model parameters (the controller knows b, d1, d3, a; the disturbance is unknown to it)."""
+
+    b: float = 1.0
+    d1: float = 0.5
+    d3: float = 0.05
+    a: float = 0.2
+    disturbance_amplitude: float = 0.0
+    disturbance_frequency: float = 1.0   # angular frequency w, rad/s
+    disturbance_phase: float = 0.0
+
+    def __post_init__(self):
+        if self.b == 0.0:
+            raise ValueError("b must be non-zero")
+
+
+def _f2(x1a: float, x1b: float, x2a: float, x2b: float, p: StrictFeedbackParams):
+    c = -p.d1 - p.d3 * (x2a * x2a + x2b * x2b)
+    return c * x2a + p.a * math.sin(x1a), c * x2b + p.a * math.sin(x1b)
+
+
+def _delta(t: float, p: StrictFeedbackParams):
+    amp = p.disturbance_amplitude
+    if amp == 0.0:
+        return 0.0, 0.0
+    arg = p.disturbance_frequency * t + p.disturbance_phase
+    return amp * math.sin(arg), amp * math.cos(arg)
+
+
+def nonlinearity(x1, x2, params: StrictFeedbackParams) -> np.ndarray:
+    """f2(x1, x2) = -d1 x2 - d3 |x2|^2 x2 + a sin(x1)."""
+    return np.array(_f2(float(x1[0]), float(x1[1]), float(x2[0]), float(x2[1]), params))
+
+
+def disturbance(t: float, params: StrictFeedbackParams) -> np.ndarray:
+    """delta(t) = A (sin(w t + phi), cos(w t + phi))."""
+    return np.array(_delta(float(t), params))
+
+
+def plant_rhs(t: float, x, u, params: StrictFeedbackParams) -> np.ndarray:
+    """dx/dt of the open-loop plant, x = (x1, x2) in R^4, u in R^2."""
+    x1a, x1b, x2a, x2b = (float(v) for v in x[:4])
+    fa, fb = _f2(x1a, x1b, x2a, x2b, params)
+    da, db = _delta(t, params)
+    return np.array([x2a, x2b, params.b * u[0] + fa + da, params.b * u[1] + fb + db])
+
+
+def plant_output(t: float, x, u, params: StrictFeedbackParams) -> np.ndarray:
+    """y = x1."""
+    return np.array(x[:2], dtype=float)
+
+
+# --------------------------------------------------------------------------------------------
+# Controller
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StrictFeedbackGains:
+    k1: float = 1.0
+    k2: float = 1.0
+    update_law: str = "tracking"
+    mu: float = 0.0
+    lam: float = 0.0       # lambda of the filtered-gradient law
+    rho: float = 1.0
+    alpha_dot: str = "actual"
+
+    def __post_init__(self):
+        if not (self.k1 > 0 and self.k2 > 0):
+            raise ValueError("k1 and k2 must be > 0")
+        if self.update_law not in UPDATE_LAWS:
+            raise ValueError(f"update_law must be one of {UPDATE_LAWS}")
+        if self.alpha_dot not in ALPHA_DOT:
+            raise ValueError(f"alpha_dot must be one of {ALPHA_DOT}")
+        if self.update_law != "tracking" and not self.mu > 0:
+            raise ValueError("mu must be > 0 for the gradient laws")
+        if self.update_law == "filtered_gradient" and not (self.lam > 0 and self.rho >= 0):
+            raise ValueError("lambda must be > 0 and rho >= 0 for filtered_gradient")
+
+
+class _Eval:
+    """Everything the controller computes at one (t, x, u), as plain floats."""
+
+    __slots__ = ("z1", "z2", "tau", "omega_bar", "gamma_dot", "control", "f2", "delta",
+                 "omega_dot", "zd")
+
+
+def closest_gamma(path: Path, point, *, planar: bool = True) -> float:
+    """The path parameter of the path point closest to `point` (first 2 components if planar).
+
+    Line: the (unique) minimiser, found by a Newton step on the quadratic distance. Helix: a
+    720-point grid over gamma in [-period/2, period/2) (the first grid minimum wins a tie, e.g.
+    a point at the centre of a circle), refined by safeguarded Newton iterations on
+    d/dgamma |z_d - p|^2 / 2 = 0; the result lies in about [-period/2, period/2].
+    """
+    dim = 2 if planar else 3
+    p = np.asarray(point, dtype=float)[:dim]
+
+    def phi(g):
+        zd = path.derivatives(g, 0)[0][:dim]
+        return 0.5 * float(np.dot(zd - p, zd - p))
+
+    if isinstance(path, Helix):
+        half = 0.5 * path.period
+        grid = np.linspace(-half, half, 721)[:-1]
+        values = [phi(g) for g in grid]
+        g = float(grid[int(np.argmin(values))])
+        step = path.period / 720.0
+    else:
+        g, step = 0.0, math.inf
+    for _ in range(50):
+        zd, d1, d2 = (v[:dim] for v in path.derivatives(g, 2))
+        grad = float(np.dot(zd - p, d1))
+        hess = float(np.dot(d1, d1) + np.dot(zd - p, d2))
+        if not hess > 0:
+            break
+        delta = -grad / hess
+        if abs(delta) > step:            # stay inside the grid cell's basin
+            delta = math.copysign(step, delta)
+        if phi(g + delta) > phi(g) + 1e-15:
+            break
+        g += delta
+        if abs(delta) < 1e-13 * max(1.0, abs(g)):
+            break
+    return float(g)
+
+
+class StrictFeedbackAgent(Agent):
+    """Strict-feedback planar agent closed by the maneuvering PF controller (module docstring)."""
+
+    relative_degree = 1
+    noise_size = 0
+    noise_std = None
+
+    def __init__(self, path: Path, v_r: float, params: StrictFeedbackParams | None = None,
+                 gains: StrictFeedbackGains | None = None, *, x1=(0.0, 0.0), x2=(0.0, 0.0),
+                 gamma: float = 0.0, omega_bar: float = 0.0):
+        self.path = path
+        self.v_r = float(v_r)
+        self.params = params or StrictFeedbackParams()
+        self.gains = gains or StrictFeedbackGains()
+        self._law = UPDATE_LAWS.index(self.gains.update_law)
+        self._actual = self.gains.alpha_dot == "actual"
+        if self._law != _FILTERED and omega_bar != 0.0:
+            raise ValueError("an initial omega_bar is a state only of the filtered_gradient law")
+        x0 = [float(x1[0]), float(x1[1]), float(x2[0]), float(x2[1]), float(gamma)]
+        if self._law == _FILTERED:
+            x0.append(float(omega_bar))
+        self._x0 = np.array(x0)
+        self.state_size = len(x0)
+
+    # -- Agent interface ---------------------------------------------------------------------
+    def initial_state(self) -> np.ndarray:
+        return self._x0.copy()
+
+    def _eval(self, t: float, x, v_tilde: float, rate: float | None) -> _Eval:
+        g = self.gains
+        p = self.params
+        xs = x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
+        x1a, x1b, x2a, x2b, gam = xs[0], xs[1], xs[2], xs[3], xs[4]
+        zd, d1, d2 = self.path.derivatives(gam, 2)
+        zda, zdb = float(zd[0]), float(zd[1])
+        d1a, d1b = float(d1[0]), float(d1[1])
+        d2a, d2b = float(d2[0]), float(d2[1])
+        k1, k2, vr = g.k1, g.k2, self.v_r
+
+        z1a, z1b = x1a - zda, x1b - zdb
+        a1a, a1b = -k1 * z1a + d1a * vr, -k1 * z1b + d1b * vr
+        z2a, z2b = x2a - a1a, x2b - a1b
+        # d alpha1 / d gamma
+        pa, pb = k1 * d1a + vr * d2a, k1 * d1b + vr * d2b
+        tau = -(z1a * d1a + z1b * d1b)
+        if not self._actual:
+            tau -= z2a * pa + z2b * pb
+
+        if self._law == _TRACKING:
+            om, om_dot = 0.0, 0.0
+        elif self._law == _GRADIENT:
+            om, om_dot = -g.mu * tau, 0.0
+        else:
+            om = xs[5]
+            om_dot = -g.lam * (g.rho * om + g.mu * tau)
+        gdot = vr + v_tilde + om if rate is None else float(rate)
+
+        rate_in_alpha = gdot if self._actual else vr
+        ad_a = -k1 * x2a + pa * rate_in_alpha
+        ad_b = -k1 * x2b + pb * rate_in_alpha
+        fa, fb = _f2(x1a, x1b, x2a, x2b, p)
+        ua = (-z1a - k2 * z2a - fa + ad_a) / p.b
+        ub = (-z1b - k2 * z2b - fb + ad_b) / p.b
+
+        e = _Eval()
+        e.z1, e.z2, e.tau, e.omega_bar, e.gamma_dot = (z1a, z1b), (z2a, z2b), tau, om, gdot
+        e.control, e.f2, e.delta, e.omega_dot = (ua, ub), (fa, fb), _delta(t, p), om_dot
+        e.zd = (zda, zdb)
+        return e
+
+    def dynamics(self, t: float, x: np.ndarray, u: StepInput) -> np.ndarray:
+        e = self._eval(t, x, u.v_tilde, u.rate_override)
+        b = self.params.b
+        (ua, ub), (fa, fb), (da, db) = e.control, e.f2, e.delta
+        if self._law == _FILTERED:
+            return np.array([x[2], x[3], b * ua + fa + da, b * ub + fb + db, e.gamma_dot,
+                             e.omega_dot])
+        return np.array([x[2], x[3], b * ua + fa + da, b * ub + fb + db, e.gamma_dot])
+
+    def coordination_state(self, t: float, x: np.ndarray, u: StepInput) -> CoordinationState:
+        e = self._eval(t, x, u.v_tilde, u.rate_override)
+        return CoordinationState(gamma=float(x[4]), gamma_dot=e.gamma_dot, v_r=self.v_r,
+                                 v_tilde=float(u.v_tilde), omega_bar=e.omega_bar)
+
+    def outputs(self, t: float, x: np.ndarray, u: StepInput) -> AgentOutputs:
+        e = self._eval(t, x, u.v_tilde, u.rate_override)
+        (z1a, z1b), (z2a, z2b) = e.z1, e.z2
+        return AgentOutputs(
+            position=np.array([float(x[0]), float(x[1]), 0.0]),
+            desired=np.array([e.zd[0], e.zd[1], 0.0]),
+            pf_error=math.hypot(z1a, z1b),
+            tracking_error=math.sqrt(z1a * z1a + z1b * z1b + z2a * z2a + z2b * z2b),
+            lyapunov=self._lyapunov(e),
+            orientation=np.array(_IDENTITY_Q),
+            linear_velocity=np.array([float(x[2]), float(x[3]), 0.0]),
+            angular_velocity=np.zeros(3),
+            saturated=False,
+        )
+
+    # -- analysis helpers --------------------------------------------------------------------
+    def _lyapunov(self, e: _Eval) -> float:
+        (z1a, z1b), (z2a, z2b) = e.z1, e.z2
+        v = 0.5 * (z1a * z1a + z1b * z1b + z2a * z2a + z2b * z2b)
+        if self._law == _FILTERED:
+            v += e.omega_bar ** 2 / (2.0 * self.gains.lam * self.gains.mu)
+        return v
+
+    def errors(self, t: float, x: np.ndarray, u: StepInput = StepInput()):
+        """(z1, z2) as arrays."""
+        e = self._eval(t, x, u.v_tilde, u.rate_override)
+        return np.array(e.z1), np.array(e.z2)
+
+    def control(self, t: float, x: np.ndarray, u: StepInput = StepInput()) -> np.ndarray:
+        """The plant input u of the PF controller."""
+        return np.array(self._eval(t, x, u.v_tilde, u.rate_override).control)
+
+    def tuning(self, t: float, x: np.ndarray) -> float:
+        """The tuning function tau (see the module docstring for which one)."""
+        return self._eval(t, x, 0.0, None).tau
+
+    def lyapunov(self, t: float, x: np.ndarray) -> float:
+        """V (tracking, gradient) or V + omega_bar^2 / (2 lambda mu) (filtered gradient)."""
+        return self._lyapunov(self._eval(t, x, 0.0, None))
+
+    def lyapunov_rate(self, t: float, x: np.ndarray, u: StepInput = StepInput()) -> float:
+        """The analytic time derivative of `lyapunov` along the closed loop (derivation)."""
+        e = self._eval(t, x, u.v_tilde, u.rate_override)
+        g = self.gains
+        (z1a, z1b), (z2a, z2b), (da, db) = e.z1, e.z2, e.delta
+        rate = (-g.k1 * (z1a * z1a + z1b * z1b) - g.k2 * (z2a * z2a + z2b * z2b)
+                + e.tau * (e.gamma_dot - self.v_r) + z2a * da + z2b * db)
+        if self._law == _FILTERED:
+            rate += e.omega_bar * e.omega_dot / (g.lam * g.mu)
+        return rate
+
+
+# --------------------------------------------------------------------------------------------
+# Configuration
+# --------------------------------------------------------------------------------------------
+def from_config(section: Section, *, v_r: float, base_dir: str | FsPath | None = None
+                ) -> StrictFeedbackAgent:
+    """Build an agent from its scenario section (keys in the module docstring / SPEC).
+
+    ``path`` (see `path_from_config`), ``initial: {x1, x2, gamma (number or "closest"),
+    omega_bar}``, ``params: {b, d1, d3, a}``, ``disturbance: {amplitude, frequency (rad/s),
+    phase}``, ``controller: {k1, k2, update_law, mu, lambda, rho, alpha_dot}``. The keys
+    ``name``, ``model`` and ``coordination`` belong to other readers and are tolerated.
+    `base_dir` is accepted for interface uniformity (nothing here is a file reference).
+    """
+    if isinstance(v_r, bool) or not isinstance(v_r, (int, float)) or not math.isfinite(v_r):
+        raise ValueError(f"v_r = {v_r!r}: expected a finite number (validated by the caller)")
+
+    path_section = section.section("path")
+    path = path_from_config(path_section)
+    if isinstance(path, Line) and not np.linalg.norm(path.velocity[:2]) > 0:
+        raise path_section.error("velocity", path_section.data.get("velocity"),
+                                 "a vector with a non-zero planar (x, y) part "
+                                 "(this agent follows the first two components)")
+
+    # -- model parameters
+    ps = section.section("params", {})
+    b = ps.number("b", 1.0)
+    if b == 0.0:
+        raise ps.error("b", b, "a non-zero number (the input gain b is inverted)")
+    d1 = ps.number("d1", 0.5)
+    d3 = ps.number("d3", 0.05)
+    a = ps.number("a", 0.2)
+    ps.finish()
+    ds = section.section("disturbance", {})
+    amp = ds.number("amplitude", 0.0, nonnegative=True)
+    freq = ds.number("frequency", 1.0, nonnegative=True)
+    phase = ds.number("phase", 0.0)
+    ds.finish()
+    params = StrictFeedbackParams(b=b, d1=d1, d3=d3, a=a, disturbance_amplitude=amp,
+                                  disturbance_frequency=freq, disturbance_phase=phase)
+
+    # -- controller
+    cs = section.section("controller", {})
+    k1 = cs.number("k1", 1.0, positive=True)
+    k2 = cs.number("k2", 1.0, positive=True)
+    law = cs.choice("update_law", UPDATE_LAWS, "tracking")
+    alpha_dot = cs.choice("alpha_dot", ALPHA_DOT, "actual")
+    needs_mu = law in ("gradient", "filtered_gradient")
+    needs_lam = law == "filtered_gradient"
+    mu = _law_parameter(cs, "mu", needs_mu, law, positive=True)
+    lam = _law_parameter(cs, "lambda", needs_lam, law, positive=True)
+    rho = cs.number("rho", 1.0, nonnegative=True)
+    cs.finish()
+    gains = StrictFeedbackGains(k1=k1, k2=k2, update_law=law, mu=mu, lam=lam, rho=rho,
+                                alpha_dot=alpha_dot)
+
+    # -- initial conditions
+    ins = section.section("initial")
+    x1 = ins.vector("x1", 2)
+    x2 = ins.vector("x2", 2, [0.0, 0.0])
+    graw = ins.raw("gamma", 0.0)
+    if graw == "closest":
+        gamma0 = closest_gamma(path, x1)
+    elif isinstance(graw, bool) or not isinstance(graw, (int, float)) or not math.isfinite(graw):
+        raise ins.error("gamma", graw, 'a finite number or "closest"')
+    else:
+        gamma0 = float(graw)
+    om0 = ins.number("omega_bar", 0.0)
+    if om0 != 0.0 and law != "filtered_gradient":
+        raise ins.error("omega_bar", om0, "0 (omega_bar is a state only of the "
+                                          "filtered_gradient update law; update_law is "
+                                          f"{law!r})")
+    ins.finish()
+
+    section.finish(also_allowed=("name", "model", "coordination"))
+    return StrictFeedbackAgent(path, float(v_r), params, gains, x1=x1, x2=x2, gamma=gamma0,
+                               omega_bar=om0)
+
+
+def _law_parameter(cs: Section, key: str, required: bool, law: str, *, positive: bool) -> float:
+    """A law parameter: required (> 0) by some laws, validated but unused by the others."""
+    if not cs.has(key):
+        if not required:
+            return 0.0
+        try:
+            cs.raw(key)
+        except ConfigError as exc:
+            raise cs.error(key, exc.value, f"a number > 0 (required by update_law {law!r})") from None
+    return cs.number(key, positive=positive)

@@ -1,0 +1,475 @@
+"""cpf_msgs and its Python helpers (cpf_msgs_py): conversions, schema, YAML/CSV output."""
+from __future__ import annotations
+
+import io
+import json
+import math
+import struct
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from cpf_coordination.packets import BROADCAST, Kind, Packet
+from cpf_vehicle.status import VehicleStatus
+
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from cpf_msgs.msg import Ack, CoordinationPacket, RelayStats, RunControl, Step  # noqa: E402
+from cpf_msgs.msg import VehicleStatus as VehicleStatusMsg  # noqa: E402
+
+from cpf_msgs_py import convert  # noqa: E402
+from cpf_msgs_py.schema import (DELIMITER, MessageDefinitionNotFound, find_msg_file,  # noqa: E402
+                                ros2msg_schema, type_description_hash)
+from cpf_msgs_py.yaml_dump import (MessageTypeError, get_message_class,  # noqa: E402
+                                   message_to_csv, message_to_ordereddict, message_to_yaml)
+
+
+def bits(x: float) -> bytes:
+    """Exact identity of a float, sign of zero included."""
+    return struct.pack("<d", x)
+
+
+# --- fixtures -----------------------------------------------------------------------------------
+
+DT = 0.05
+
+
+def make_packet(step: int = 3, kind: Kind = Kind.DATA) -> Packet:
+    return Packet(stamp=step * DT, sender=2, receiver=BROADCAST if kind == Kind.DATA else 1,
+                  sequence=17, kind=kind, gamma=0.1 + 0.2, gamma_dot=1.0 / 3.0, v_r=1.0,
+                  v_tilde=-0.0, omega_bar=-5e-324, echoed_delay=0.123456789012345678,
+                  data_stamp=2 * DT)
+
+
+def make_status(step: int = 3) -> VehicleStatus:
+    return VehicleStatus(
+        step=step, t=step * DT, vehicle=1,
+        gamma=0.1 + 0.2, gamma_dot=1.0 / 3.0, v_tilde=-1e-17, omega_bar=-0.0,
+        position=np.array([10.0, -15.000000000000002, -5.0]),
+        desired=np.array([math.pi, math.e, 1e300]),
+        orientation=np.array([0.9238795325112867, 0.0, 0.0, 0.3826834323650898]),
+        linear_velocity=np.array([1.25, -0.5, 7e-9]),
+        angular_velocity=np.array([0.0, 0.01, -0.02]),
+        pf_error=1.0000000000000002, tracking_error=0.7071067811865476,
+        lyapunov=12.5, trigger_index=0.999999999, estimate_error=0.49999999,
+        estimate_bound=0.5, neighbours=(2, 3), estimates=(0.30000000000000004, -2.5e-8),
+        tx=2**64 - 1, echoes=4, rx=123456789, rx_rejected=0, saturated=True)
+
+
+def assert_status_equal(a: VehicleStatus, b: VehicleStatus) -> None:
+    for name in ("step", "vehicle", "neighbours", "tx", "echoes", "rx", "rx_rejected",
+                 "saturated"):
+        assert getattr(a, name) == getattr(b, name), name
+        assert type(getattr(a, name)) is type(getattr(b, name)), name
+    for name in ("t", "gamma", "gamma_dot", "v_tilde", "omega_bar", "pf_error",
+                 "tracking_error", "lyapunov", "trigger_index", "estimate_error",
+                 "estimate_bound"):
+        assert bits(getattr(a, name)) == bits(getattr(b, name)), name
+    for name in ("position", "desired", "orientation", "linear_velocity", "angular_velocity"):
+        va, vb = getattr(a, name), getattr(b, name)
+        assert isinstance(vb, np.ndarray) and vb.dtype == np.float64 and vb.shape == va.shape
+        assert va.tobytes() == vb.tobytes(), name
+    assert [bits(e) for e in a.estimates] == [bits(e) for e in b.estimates]
+    assert isinstance(b.estimates, tuple) and isinstance(b.neighbours, tuple)
+
+
+# --- time --------------------------------------------------------------------------------------
+
+def test_time_msg_rounds_to_nearest_ns():
+    t = convert.time_msg(3 * DT)                       # 0.15000000000000002
+    assert (t.sec, t.nanosec) == (0, 150_000_000)
+    t = convert.time_msg(1.9999999999)                 # rounds up into the next second
+    assert (t.sec, t.nanosec) == (2, 0)
+    t = convert.time_msg(-1.7)
+    assert (t.sec, t.nanosec) == (-2, 300_000_000)
+    t = convert.time_msg(399.95)
+    assert (t.sec, t.nanosec) == (399, 950_000_000)
+    assert convert.time_float(convert.time_msg(12.345678901)) == 12.345678901
+    with pytest.raises(ValueError):
+        convert.time_msg(float("nan"))
+
+
+# --- CoordinationPacket ------------------------------------------------------------------------
+
+def test_packet_round_trip_is_exact_and_stamp_comes_from_step():
+    p = make_packet(step=3)
+    assert p.stamp == 0.15000000000000002
+    m = convert.packet_to_msg(p, step=3, frame_id="auv2")
+    assert isinstance(m, CoordinationPacket)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec) == (0, 150_000_000)
+    assert m.header.frame_id == "auv2"
+    assert (m.step, m.sender, m.receiver, m.sequence, m.kind) == (3, 2, -1, 17, 0)
+    assert m.receiver == CoordinationPacket.BROADCAST
+    # the ns-rounded header stamp does NOT give the simulation's float back ...
+    assert convert.time_float(m.header.stamp) == 0.15
+    assert convert.time_float(m.header.stamp) != p.stamp
+    # ... the step does, through the wire format too
+    m2 = deserialize_message(serialize_message(m), CoordinationPacket)
+    q = convert.msg_to_packet(m2, DT)
+    assert q == p
+    assert bits(q.stamp) == bits(p.stamp)
+    for name in ("gamma", "gamma_dot", "v_r", "v_tilde", "omega_bar", "echoed_delay",
+                 "data_stamp"):
+        assert bits(getattr(q, name)) == bits(getattr(p, name)), name
+    assert q.kind is Kind.DATA and isinstance(q.kind, Kind)
+
+
+def test_echo_packet_round_trip():
+    p = make_packet(step=8001, kind=Kind.ECHO)
+    m = deserialize_message(serialize_message(convert.packet_to_msg(p, 8001)),
+                            CoordinationPacket)
+    assert m.kind == CoordinationPacket.ECHO == 1
+    q = convert.msg_to_packet(m, DT)
+    assert q == p and q.kind is Kind.ECHO and q.receiver == 1
+    assert q.stamp == 8001 * DT
+
+
+@pytest.mark.parametrize("dt", [0.05, 0.01, 0.1, 1.0 / 3.0])
+def test_packet_stamp_reconstruction_over_a_run(dt):
+    mismatches_from_header = 0
+    for k in range(0, 8001, 7):
+        p = Packet(stamp=k * dt, sender=0, receiver=1, sequence=k, kind=Kind.DATA)
+        m = convert.packet_to_msg(p, k)
+        assert convert.msg_to_packet(m, dt).stamp == p.stamp
+        mismatches_from_header += convert.time_float(m.header.stamp) != p.stamp
+    # the header stamp alone would have broken exactness somewhere
+    assert mismatches_from_header > 0
+
+
+# --- VehicleStatus -----------------------------------------------------------------------------
+
+def test_status_round_trip_is_exact():
+    s = make_status(step=3)
+    m = convert.status_to_msg(s, "auv2")
+    assert isinstance(m, VehicleStatusMsg)
+    assert m.name == "auv2" and m.header.frame_id == "world"
+    assert (m.header.stamp.sec, m.header.stamp.nanosec) == (0, 150_000_000)
+    assert (m.orientation.w, m.orientation.x, m.orientation.y, m.orientation.z) == \
+        tuple(s.orientation)
+    assert list(m.neighbours) == [2, 3] and m.tx == 2**64 - 1 and m.saturated is True
+    m2 = deserialize_message(serialize_message(m), VehicleStatusMsg)
+    back = convert.msg_to_status(m2, dt=DT)
+    assert_status_equal(s, back)
+    assert back.t == 0.15000000000000002
+    # without dt the time comes from the stamp (ns precision)
+    assert convert.msg_to_status(m2).t == 0.15
+
+
+def test_status_accepts_numpy_scalars_and_empty_neighbours():
+    s = make_status()
+    s = VehicleStatus(**{**s.__dict__, "gamma": np.float64(0.25), "tx": np.int64(5),
+                         "saturated": np.bool_(False), "neighbours": (), "estimates": ()})
+    back = convert.msg_to_status(convert.status_to_msg(s, "auv1"), dt=DT)
+    assert back.gamma == 0.25 and back.tx == 5 and back.saturated is False
+    assert back.neighbours == () and back.estimates == ()
+
+
+def test_odometry_and_path():
+    s = make_status()
+    o = convert.odometry_from_status(s, "auv2")
+    assert type(o).__name__ == "Odometry"
+    assert o.header.frame_id == "world" and o.child_frame_id == "auv2/base_link"
+    assert (o.header.stamp.sec, o.header.stamp.nanosec) == (0, 150_000_000)
+    p = o.pose.pose
+    assert (p.position.x, p.position.y, p.position.z) == tuple(s.position)
+    assert (p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z) == \
+        tuple(s.orientation)
+    tw = o.twist.twist
+    assert (tw.linear.x, tw.linear.y, tw.linear.z) == tuple(s.linear_velocity)
+    assert (tw.angular.x, tw.angular.y, tw.angular.z) == tuple(s.angular_velocity)
+    assert convert.odometry_from_status(s, frame_id="map",
+                                        child_frame_id="x/base").child_frame_id == "x/base"
+    assert convert.odometry_from_status(s).child_frame_id == "vehicle1/base_link"
+
+    pts = np.array([[0.0, 1.0, 2.0], [3.0, 4.0, 5.5], [-1.0, 0.0, 1e-3]])
+    path = convert.path_msg(pts, 2.5)
+    assert type(path).__name__ == "Path" and path.header.frame_id == "world"
+    assert (path.header.stamp.sec, path.header.stamp.nanosec) == (2, 500_000_000)
+    assert len(path.poses) == 3
+    got = [(q.pose.position.x, q.pose.position.y, q.pose.position.z) for q in path.poses]
+    assert got == [tuple(r) for r in pts.tolist()]
+    assert all(q.pose.orientation.w == 1.0 and q.header.frame_id == "world"
+               for q in path.poses)
+    assert convert.path_msg(pts, convert.time_msg(7.0), "map").poses[1].header.stamp.sec == 7
+    with pytest.raises(ValueError):
+        convert.path_msg(np.zeros((3, 2)), 0.0)
+
+
+# --- the message definitions --------------------------------------------------------------------
+
+def test_message_definitions():
+    assert (CoordinationPacket.DATA, CoordinationPacket.ECHO, CoordinationPacket.BROADCAST) == \
+        (0, 1, -1)
+    assert (RunControl.RUNNING, RunControl.DONE, RunControl.ABORTED) == (0, 1, 2)
+    assert list(CoordinationPacket.get_fields_and_field_types()) == [
+        "header", "step", "sender", "receiver", "sequence", "kind", "gamma", "gamma_dot",
+        "v_r", "v_tilde", "omega_bar", "echoed_delay", "data_stamp"]
+    assert list(Step.get_fields_and_field_types().items()) == [
+        ("step", "int64"), ("t", "double"), ("vehicles", "sequence<string>"),
+        ("inbox_counts", "sequence<uint32>")]
+    assert list(Ack.get_fields_and_field_types().items()) == [
+        ("step", "int64"), ("participant", "string"), ("sent", "uint32"),
+        ("vehicles", "sequence<string>"), ("deliveries", "sequence<uint32>")]
+    assert list(RunControl.get_fields_and_field_types().items()) == [
+        ("state", "uint8"), ("last_step", "int64"), ("reason", "string")]
+    assert list(RelayStats.get_fields_and_field_types()) == [
+        "header", "step", "received", "delivered", "lost", "rejected", "in_flight"]
+    fields = VehicleStatusMsg.get_fields_and_field_types()
+    assert list(fields) == [
+        "header", "step", "vehicle", "name", "gamma", "gamma_dot", "v_tilde", "omega_bar",
+        "position", "desired", "orientation", "linear_velocity", "angular_velocity",
+        "pf_error", "tracking_error", "lyapunov", "trigger_index", "estimate_error",
+        "estimate_bound", "neighbours", "estimates", "tx", "echoes", "rx", "rx_rejected",
+        "saturated"]
+    assert fields["neighbours"] == "sequence<int32>" and fields["tx"] == "uint64"
+    # every field is commented in the .msg files (comments show in `ros2 interface show`)
+    for name in ("CoordinationPacket", "VehicleStatus", "Step", "Ack", "RunControl",
+                 "RelayStats"):
+        for line in find_msg_file(f"cpf_msgs/msg/{name}").read_text().splitlines():
+            if line.strip() and not line.lstrip().startswith("#"):
+                assert "#" in line, f"{name}.msg: uncommented field {line!r}"
+
+
+# --- schema: MCAP (mcap_ros2) and rosbags can decode with it -------------------------------------
+
+def test_schema_text_format():
+    text = ros2msg_schema("cpf_msgs/msg/VehicleStatus")
+    own = find_msg_file("cpf_msgs/VehicleStatus").read_text()
+    assert text.startswith(own)
+    assert text == ros2msg_schema("cpf_msgs/VehicleStatus")
+    sections = text.split("\n" + DELIMITER + "\n")
+    assert sections[0] == own
+    names = [s.splitlines()[0] for s in sections[1:]]
+    # depth first, each dependency's own dependencies in sorted order, each type once
+    assert names == ["MSG: geometry_msgs/Point", "MSG: geometry_msgs/Quaternion",
+                     "MSG: geometry_msgs/Vector3", "MSG: std_msgs/Header",
+                     "MSG: builtin_interfaces/Time"]
+    header = find_msg_file("std_msgs/msg/Header").read_text()
+    assert sections[4] == "MSG: std_msgs/Header\n" + header
+    assert len(DELIMITER) == 80 and set(DELIMITER) == {"="}
+    odom = [s.splitlines()[0] for s in
+            ros2msg_schema("nav_msgs/msg/Odometry").split("\n" + DELIMITER + "\n")[1:]]
+    assert odom == ["MSG: geometry_msgs/PoseWithCovariance", "MSG: geometry_msgs/Pose",
+                    "MSG: geometry_msgs/Point", "MSG: geometry_msgs/Quaternion",
+                    "MSG: geometry_msgs/TwistWithCovariance", "MSG: geometry_msgs/Twist",
+                    "MSG: geometry_msgs/Vector3", "MSG: std_msgs/Header",
+                    "MSG: builtin_interfaces/Time"]
+
+
+def _odometry_sample():
+    return convert.odometry_from_status(make_status(), "auv1")
+
+
+def _fill_covariance(o):
+    o.pose.covariance = [float(i) / 7.0 for i in range(36)]
+    o.twist.covariance = [-float(i) for i in range(36)]
+    return o
+
+
+@pytest.mark.parametrize("type_name", ["cpf_msgs/msg/VehicleStatus", "nav_msgs/msg/Odometry"])
+def test_schema_lets_mcap_ros2_decode(type_name):
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+    from mcap_ros2.decoder import DecoderFactory
+
+    if type_name.endswith("VehicleStatus"):
+        msg = convert.status_to_msg(make_status(), "auv2")
+    else:
+        msg = _fill_covariance(_odometry_sample())
+    buf = io.BytesIO()
+    w = Writer(buf)
+    w.start(profile="ros2", library="cpf-test")
+    sid = w.register_schema(name=type_name, encoding="ros2msg",
+                            data=ros2msg_schema(type_name).encode())
+    cid = w.register_channel(topic="/t", message_encoding="cdr", schema_id=sid)
+    w.add_message(channel_id=cid, log_time=150_000_000, data=serialize_message(msg),
+                  publish_time=150_000_000)
+    w.finish()
+    buf.seek(0)
+    decoded = [d for _, _, _, d in
+               make_reader(buf, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
+    assert len(decoded) == 1
+    d = decoded[0]
+    assert d.header.stamp.sec == 0 and d.header.stamp.nanosec == 150_000_000
+    if type_name.endswith("VehicleStatus"):
+        s = make_status()
+        assert d.name == "auv2" and d.step == 3 and d.vehicle == 1
+        assert bits(d.gamma) == bits(s.gamma) and bits(d.omega_bar) == bits(-0.0)
+        assert (d.position.x, d.position.y, d.position.z) == tuple(s.position)
+        assert (d.orientation.w, d.orientation.z) == (s.orientation[0], s.orientation[3])
+        assert list(d.neighbours) == [2, 3]
+        assert [bits(e) for e in d.estimates] == [bits(e) for e in s.estimates]
+        assert d.tx == 2**64 - 1 and d.rx == 123456789 and d.saturated is True
+    else:
+        assert d.child_frame_id == "auv1/base_link"
+        assert d.pose.pose.position.x == 10.0
+        assert list(d.pose.covariance) == [float(i) / 7.0 for i in range(36)]
+        assert list(d.twist.covariance) == [-float(i) for i in range(36)]
+        assert d.twist.twist.linear.x == 1.25
+
+
+@pytest.mark.parametrize("type_name", ["cpf_msgs/msg/VehicleStatus", "nav_msgs/msg/Odometry",
+                                       "cpf_msgs/msg/CoordinationPacket", "cpf_msgs/msg/Step"])
+def test_schema_lets_rosbags_decode(type_name):
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.EMPTY)
+    store.register(get_types_from_msg(ros2msg_schema(type_name), type_name))
+    # the structure rosbags parsed is exactly the one rosidl built (same RIHS01 type hash,
+    # which covers field names, types, order and nested types)
+    assert store.hash_rihs01(type_name) == type_description_hash(type_name)
+    if type_name.endswith("VehicleStatus"):
+        s = make_status()
+        d = store.deserialize_cdr(serialize_message(convert.status_to_msg(s, "auv3")),
+                                  type_name)
+        assert d.name == "auv3" and d.step == 3 and d.header.stamp.nanosec == 150_000_000
+        assert d.position.y == s.position[1] and d.desired.z == 1e300
+        assert d.estimates.tolist() == list(s.estimates)
+        assert d.neighbours.tolist() == [2, 3] and d.tx == 2**64 - 1
+        assert d.saturated is True and d.trigger_index == s.trigger_index
+    elif type_name.endswith("Odometry"):
+        d = store.deserialize_cdr(serialize_message(_fill_covariance(_odometry_sample())),
+                                  type_name)
+        assert d.child_frame_id == "auv1/base_link"
+        assert d.pose.covariance.tolist() == [float(i) / 7.0 for i in range(36)]
+        assert d.twist.twist.angular.z == -0.02
+    elif type_name.endswith("CoordinationPacket"):
+        p = make_packet()
+        d = store.deserialize_cdr(serialize_message(convert.packet_to_msg(p, 3)), type_name)
+        assert (d.step, d.sender, d.receiver, d.sequence, d.kind) == (3, 2, -1, 17, 0)
+        assert d.gamma == p.gamma and d.echoed_delay == p.echoed_delay
+    else:
+        m = Step(step=9, t=0.45, vehicles=["auv1", "auv2"], inbox_counts=[0, 3])
+        d = store.deserialize_cdr(serialize_message(m), type_name)
+        assert (d.step, d.t, d.vehicles, d.inbox_counts.tolist()) == \
+            (9, 0.45, ["auv1", "auv2"], [0, 3])
+
+
+def test_schema_unknown_type():
+    with pytest.raises(MessageDefinitionNotFound, match="cpf_msgs/msg/NoSuchThing"):
+        ros2msg_schema("cpf_msgs/msg/NoSuchThing")
+    with pytest.raises(MessageDefinitionNotFound, match="no_such_pkg/msg/Foo"):
+        ros2msg_schema("no_such_pkg/Foo")
+    with pytest.raises(MessageDefinitionNotFound, match="not understood"):
+        ros2msg_schema("not a type")
+
+
+# --- YAML / CSV like ros2 topic echo -------------------------------------------------------------
+
+def test_yaml_point():
+    from geometry_msgs.msg import Point
+
+    assert message_to_yaml(Point(x=1.0, y=-2.5, z=0.1)) == "x: 1.0\ny: -2.5\nz: 0.1\n"
+    assert message_to_yaml(Point(x=1e20, y=float("nan"), z=float("-inf"))) == \
+        "x: 1.0e+20\ny: .nan\nz: -.inf\n"
+    # ros2cli's --flow-style puts sequences in flow style; message mappings stay block
+    assert message_to_yaml(Point(x=3.0), flow_style=True) == "x: 3.0\ny: 0.0\nz: 0.0\n"
+    assert message_to_csv(Point(x=1.0, y=-2.5, z=0.1)) == "1.0,-2.5,0.1"
+
+
+def test_yaml_nested_and_arrays():
+    from geometry_msgs.msg import PointStamped
+
+    m = PointStamped()
+    m.header.stamp = convert.time_msg(1.5)
+    m.header.frame_id = "world"
+    m.point.x, m.point.y, m.point.z = 1.0, -2.5, 4.0
+    assert message_to_yaml(m) == textwrap.dedent("""\
+        header:
+          stamp:
+            sec: 1
+            nanosec: 500000000
+          frame_id: world
+        point:
+          x: 1.0
+          y: -2.5
+          z: 4.0
+        """)
+    s = Step(step=7, t=0.35, vehicles=["auv1", "auv2"], inbox_counts=[0, 2])
+    assert message_to_yaml(s) == textwrap.dedent("""\
+        step: 7
+        t: 0.35
+        vehicles:
+        - auv1
+        - auv2
+        inbox_counts:
+        - 0
+        - 2
+        """)
+    # rosidl names float64 'double' (IDL), and ros2cli prints that name
+    assert message_to_yaml(s, no_arr=True) == textwrap.dedent("""\
+        step: 7
+        t: 0.35
+        vehicles: '<sequence type: string, length: 2>'
+        inbox_counts: '<sequence type: uint32, length: 2>'
+        """)
+    assert message_to_yaml(s, flow_style=True) == \
+        "step: 7\nt: 0.35\nvehicles: [auv1, auv2]\ninbox_counts: [0, 2]\n"
+    assert message_to_csv(s) == "7,0.35,auv1,auv2,0,2"
+    assert message_to_csv(s, no_arr=True) == \
+        "7,0.35,<sequence type: string, length: 2>,<sequence type: uint32, length: 2>"
+    r = RunControl(state=RunControl.ABORTED, last_step=41, reason="vehicle auv2 died")
+    assert message_to_yaml(r) == "state: 2\nlast_step: 41\nreason: vehicle auv2 died\n"
+    assert message_to_yaml(r, no_str=True) == \
+        "state: 2\nlast_step: 41\nreason: '<string length: <17>>'\n"
+    assert message_to_yaml(r, truncate_length=7) == \
+        "state: 2\nlast_step: 41\nreason: vehicle...\n"
+    a = Ack(step=-1, participant="relay", sent=0, vehicles=[], deliveries=[])
+    assert message_to_yaml(a) == \
+        "step: -1\nparticipant: relay\nsent: 0\nvehicles: []\ndeliveries: []\n"
+    assert message_to_csv(a) == "-1,relay,0,,"
+
+
+def test_yaml_fixed_arrays_and_truncation():
+    from nav_msgs.msg import Odometry
+
+    o = _fill_covariance(Odometry())
+    d = message_to_ordereddict(o)
+    assert list(d) == ["header", "child_frame_id", "pose", "twist"]
+    assert list(d["pose"]) == ["pose", "covariance"]
+    cov = d["pose"]["covariance"]
+    assert isinstance(cov, list) and len(cov) == 36 and type(cov[1]) is float
+    assert cov[7] == 1.0
+    assert message_to_ordereddict(o, no_arr=True)["pose"]["covariance"] == \
+        "<array type: double[36]>"
+    t = message_to_ordereddict(o, truncate_length=2)["twist"]["covariance"]
+    assert t == [-0.0, -1.0, "..."]
+    y = message_to_yaml(o, truncate_length=2)
+    assert "  covariance:\n  - 0.0\n  - 0.14285714285714285\n  - '...'\n" in y
+    vs = message_to_yaml(VehicleStatusMsg(neighbours=[2, 3], estimates=[0.5, 1e-7]),
+                         no_arr=True)
+    assert "neighbours: '<sequence type: int32, length: 2>'\n" in vs
+    assert "estimates: '<sequence type: double, length: 2>'\n" in vs
+    assert "saturated: false\n" in vs
+
+
+def test_get_message_class():
+    from geometry_msgs.msg import Point
+
+    assert get_message_class("geometry_msgs/msg/Point") is Point
+    assert get_message_class("geometry_msgs/Point") is Point
+    assert get_message_class("cpf_msgs/msg/VehicleStatus") is VehicleStatusMsg
+    with pytest.raises(MessageTypeError, match="no_such_pkg/msg/Thing"):
+        get_message_class("no_such_pkg/msg/Thing")
+    with pytest.raises(MessageTypeError, match="geometry_msgs/msg/NoSuchType"):
+        get_message_class("geometry_msgs/NoSuchType")
+    with pytest.raises(MessageTypeError, match="not of the form"):
+        get_message_class("Point")
+    assert issubclass(MessageTypeError, ValueError)
+
+
+def test_helpers_import_without_ros():
+    code = textwrap.dedent("""
+        import sys
+        for name in ("rclpy", "cpf_msgs", "builtin_interfaces", "nav_msgs", "geometry_msgs"):
+            sys.modules[name] = None          # any import of them now fails
+        import cpf_msgs_py, cpf_msgs_py.schema, cpf_msgs_py.convert, cpf_msgs_py.yaml_dump
+        text = cpf_msgs_py.schema.ros2msg_schema("cpf_msgs/msg/CoordinationPacket")
+        print(json.dumps([text.splitlines()[0], cpf_msgs_py.INTERFACE_DIR.name]))
+    """).replace("import sys", "import sys, json")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    first, folder = json.loads(out)
+    assert first.startswith("# One transmission") and folder == "cpf_msgs"
