@@ -123,27 +123,28 @@ class CommunicationLogic:
     def rx_rejected(self) -> int:
         return sum(self.rejected.values())
 
-    def _reject(self, reason: str) -> list[Packet]:
+    def reject(self, reason: str) -> list[Packet]:
+        """Count a packet refused before or during `receive` (never applied)."""
         self.rejected[reason] += 1
         return []
 
     def receive(self, t: float, p: Packet) -> list[Packet]:
         """Apply one delivered packet; returns the echoes to send (delayed protocol)."""
         if not isinstance(p, Packet) or p.kind not in (Kind.DATA, Kind.ECHO):
-            return self._reject("malformed")
+            return self.reject("malformed")
         if not p.is_finite() or p.echoed_delay < 0:
-            return self._reject("non_finite")
+            return self.reject("non_finite")
         if p.sender not in self.copies:
-            return self._reject("not_neighbour")
+            return self.reject("not_neighbour")
         if p.receiver not in (self.me, BROADCAST) or (self.delay and p.receiver != self.me):
-            return self._reject("wrong_receiver")
+            return self.reject("wrong_receiver")
         if p.stamp > t + TIME_TOL:
-            return self._reject("future_stamp")
+            return self.reject("future_stamp")
         if p.kind is Kind.ECHO:
             return self._receive_echo(p)
         copy = self.copies[p.sender]
         if p.sequence <= copy.last_sequence:
-            return self._reject("stale_sequence")
+            return self.reject("stale_sequence")
         copy.last_sequence = p.sequence
         self.rx += 1
         estimate = estimate_from(self.model, self.relative_degree, p)
@@ -162,7 +163,7 @@ class CommunicationLogic:
         out = link.outstanding if link else None
         if out is None or out.packet.sequence != p.sequence or out.packet.stamp != p.data_stamp \
                 or out.switch_at is not None:
-            return self._reject("unexpected_echo")
+            return self.reject("unexpected_echo")
         self.rx += 1
         out.switch_at = switch_time(p.data_stamp, p.echoed_delay, self.delay.tau_bar)
         return []

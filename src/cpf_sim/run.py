@@ -29,6 +29,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--out", type=Path, help="run folder (default runs/<scenario>-<UTC time>/)")
     p.add_argument("--seed", type=int)
     p.add_argument("--t-final", type=float, dest="t_final")
+    p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep",
+                   help="distributed mode: as fast as possible, or paced to wall time x --rate")
+    p.add_argument("--rate", type=float, default=1.0, help="real-time factor of --clock realtime")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="override a scenario value by its dotted path (repeatable)")
     return p.parse_args(argv)
@@ -92,10 +95,18 @@ def main(argv=None) -> int:
     if args.mode == "inprocess":
         from .runner import run_inprocess
         series, wall = run_inprocess(scenario, ProgressLine(scenario))
+        summary = write_run_folder(out, scenario, series, args.mode, wall)
     else:
-        from .distributed import run_distributed
-        series, wall = run_distributed(scenario, out, ProgressLine(scenario))
-    summary = write_run_folder(out, scenario, series, args.mode, wall)
+        from .bag import analyze_recording
+        from .distributed import RunFailed, run_distributed
+        try:
+            recording = run_distributed(scenario, out, ProgressLine(scenario), mode=args.clock,
+                                        rate=args.rate)
+        except RunFailed as exc:
+            print(f"\n[cpf] run failed: {exc}", file=sys.stderr)
+            return 1
+        # the summary and figures come from the recording, exactly as `cpf bag plot` does
+        summary = analyze_recording(recording, out)
     print(f"[cpf] done in {time.perf_counter() - started:.1f} s: tx {summary['tx_total']}, "
           f"estimate bound violations {summary['estimate_bound_violations']}; "
           f"run folder {out}", file=sys.stderr)

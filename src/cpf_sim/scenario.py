@@ -343,14 +343,16 @@ def _links(section: Section, graph: Graph, names: list[str], dt: float):
 
 
 def _windows(section: Section, t_final: float) -> dict[str, tuple[float, float]]:
+    """Named analysis windows [t0, t1). A run shortened below a window (--t-final) clips it
+    to t_final, or drops it when it starts at or after t_final."""
     windows = {}
     for key in list(section.data):
         value = section.raw(key)
         ok = (isinstance(value, list) and len(value) == 2
               and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
-              and 0 <= value[0] < value[1] <= t_final + 1e-9)
+              and 0 <= value[0] < value[1])
         if not ok:
-            raise section.error(key, value, f"[t0, t1] with 0 <= t0 < t1 <= t_final = {t_final}")
-        windows[key] = (float(value[0]), float(value[1]))
+            raise section.error(key, value, "[t0, t1] with 0 <= t0 < t1 (seconds)")
+        if value[0] < t_final:
+            windows[key] = (float(value[0]), float(min(value[1], t_final)))
     return windows
-

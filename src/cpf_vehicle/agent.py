@@ -58,6 +58,7 @@ class StepInput:
 class Agent(abc.ABC):
     relative_degree: int  # 1 (strict-feedback agents, law (18)) or 2 (AUV, law (25))
     v_r: float            # formation speed (constant speed profile)
+    path: object          # the desired path z_d (cpf_vehicle.paths.Line or Helix)
     noise_size: int = 0   # length of the per-step measurement-noise sample (0: no noise)
     noise_std: np.ndarray | None = None  # its standard deviations, shape (noise_size,)
 

@@ -17,6 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Ack.msg"
   "msg/RunControl.msg"
   "msg/RelayStats.msg"
+  "msg/Delivery.msg"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 

@@ -1,0 +1,90 @@
+"""Benchmark: the paper scenario in-process, distributed (lockstep), and a bare barrier.
+
+    .venv/bin/python benchmarks/bench_distributed.py [SCENARIO] [--t-final S]
+
+Prints wall time, per-step cost and real-time factor of each; the bare barrier is the clock
+node with as many do-nothing participants as the distributed run has (vehicles + relay),
+stepping the same number of steps. This is a benchmark, not a test: it asserts nothing.
+"""
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from cpf_sim.distributed import Launch, node_args
+from cpf_sim.domain import allocate_domain
+from cpf_sim.run import main as run_main
+from cpf_sim.runner import run_inprocess
+from cpf_sim.scenario import DEFAULT_SCENARIO, load_scenario
+
+HERE = Path(__file__).resolve().parent
+
+
+def bare_barrier(scenario, participants: list[str], workdir: Path) -> float:
+    scenario_file = workdir / "scenario.yaml"
+    scenario_file.write_text(yaml.safe_dump(scenario.data, sort_keys=False))
+    lease = allocate_domain()
+    launch = Launch()
+    try:
+        env = lease.env()
+        for name in participants:
+            launch.start(name, [str(HERE / "barrier_participant.py"), name], env, workdir)
+        clock = launch.start("clock", node_args(
+            "cpf_sim.clock_node", scenario_file, workdir, "-p", "recorder:=false",
+            "-p", "participants:=[" + ",".join(participants) + "]"), env, workdir,
+            stdout=subprocess.PIPE)
+        wall = None
+        for line in clock.popen.stdout:
+            parts = line.split()
+            if parts and parts[0] == "progress":
+                wall = float(parts[2])
+        if clock.popen.wait() != 0:
+            raise RuntimeError(clock.tail())
+        return wall
+    finally:
+        launch.stop()
+        lease.release()
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO))
+    ap.add_argument("--t-final", type=float)
+    args = ap.parse_args()
+    scenario = load_scenario(args.scenario, t_final=args.t_final)
+    steps, t_final = scenario.n_steps, scenario.t_final
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+          f"{platform.python_version()}; scenario {scenario.name}: {steps} steps, "
+          f"{len(scenario.names)} vehicles")
+
+    def report(label, wall):
+        print(f"{label:34s} wall {wall:8.2f} s   {wall / steps * 1e3:7.3f} ms/step   "
+              f"rtf {t_final / wall:7.1f}")
+
+    _, wall = run_inprocess(scenario)
+    report("in-process", wall)
+    with tempfile.TemporaryDirectory() as tmp:
+        participants = scenario.names + ["relay"]
+        report(f"bare barrier ({len(participants)} participants)",
+               bare_barrier(scenario, participants, Path(tmp)))
+        out = Path(tmp) / "run"
+        argv = [args.scenario, "--mode", "distributed", "--out", str(out)]
+        if args.t_final:
+            argv += ["--t-final", str(args.t_final)]
+        start = time.perf_counter()
+        if run_main(argv) != 0:
+            sys.exit("distributed run failed")
+        summary = yaml.safe_load((out / "summary.json").read_text())
+        report("distributed lockstep (recorded)", summary["wall_s"])
+        print(f"  (whole command incl. start-up, recording analysis and plots: "
+              f"{time.perf_counter() - start:.1f} s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,71 @@
+"""Topic names and QoS of a cpf run, in one place for every node and tool.
+
+Lockstep and per-step topics are RELIABLE + KEEP_ALL: no step, ack, packet or status may be
+dropped or merged whatever the scheduling (SPEC section 3). Latched facts (the run state, the
+scenario, the desired paths) are TRANSIENT_LOCAL so late joiners (viewers, tools) get them.
+"""
+from __future__ import annotations
+
+STEP = "/cpf/step"
+ACK = "/cpf/ack"
+CONTROL = "/cpf/control"
+SCENARIO = "/cpf/scenario"
+CLOCK = "/clock"
+RELAY_STATS = "/relay/stats"
+READY_STEP = -1           # Ack.step of the start-up handshake
+RECORDER = "recorder"     # participant name of the recorder in the handshake
+RELAY = "relay"
+
+
+def packets_topic(vehicle: str) -> str:
+    """Everything a vehicle transmits (DATA and ECHO), read by the relay."""
+    return f"/{vehicle}/packets"
+
+
+def inbox_topic(vehicle: str) -> str:
+    """What the relay delivers to a vehicle (cpf_msgs/Delivery, one per step when non-empty)."""
+    return f"/{vehicle}/inbox"
+
+
+def status_topic(vehicle: str) -> str:
+    return f"/{vehicle}/status"
+
+
+def odom_topic(vehicle: str) -> str:
+    return f"/{vehicle}/odom"
+
+
+def path_topic(vehicle: str) -> str:
+    return f"/{vehicle}/path"
+
+
+def lockstep_qos():
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE, depth=1000)
+
+
+def latched_qos():
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def vehicle_topics(vehicle: str) -> list[tuple[str, str]]:
+    """(topic, type) of every topic a vehicle's part of the run uses."""
+    return [(packets_topic(vehicle), "cpf_msgs/msg/CoordinationPacket"),
+            (inbox_topic(vehicle), "cpf_msgs/msg/Delivery"),
+            (status_topic(vehicle), "cpf_msgs/msg/VehicleStatus"),
+            (odom_topic(vehicle), "nav_msgs/msg/Odometry"),
+            (path_topic(vehicle), "nav_msgs/msg/Path")]
+
+
+def run_topics(vehicles: list[str]) -> list[tuple[str, str]]:
+    """(topic, type) of every topic of a run with these vehicles."""
+    out = [(CLOCK, "rosgraph_msgs/msg/Clock"), (STEP, "cpf_msgs/msg/Step"),
+           (ACK, "cpf_msgs/msg/Ack"), (CONTROL, "cpf_msgs/msg/RunControl"),
+           (SCENARIO, "std_msgs/msg/String"), (RELAY_STATS, "cpf_msgs/msg/RelayStats")]
+    for v in vehicles:
+        out += vehicle_topics(v)
+    return out

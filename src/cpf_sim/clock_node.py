@@ -1,0 +1,179 @@
+"""The clock (simulation) node: owns sim time and the lockstep barrier; ends the run.
+
+Protocol (all topics RELIABLE + KEEP_ALL, so no step is lost, merged or reordered):
+ 1. every participant (the vehicles, the relay, the recorder) announces Ack{-1} when its
+    publishers and subscriptions are matched; then the clock publishes /clock = 0 and Step 0;
+ 2. vehicles compute step k (after their Delivery for k is in) and Ack{k, sent};
+ 3. the relay, holding all vehicle acks of k and their packets, publishes the Deliveries for
+    k+1 and Ack{k, deliveries per vehicle};
+ 4. holding every ack of k, the clock publishes /clock = t_(k+1) and Step{k+1, inbox counts}.
+The clock advances only on acks (never on timers), so lockstep mode is deterministic and as
+fast as the slowest participant; real-time mode additionally holds each step until wall time
+reaches t / rate. After the last step, or when a participant has not answered within
+`timeout` seconds (it died or hangs; the error names it), the clock publishes RunControl DONE
+or ABORTED (latched) and exits; every other node stops on it.
+
+    python -m cpf_sim.clock_node --ros-args -p scenario_file:=run/scenario.yaml \
+        [-p mode:=lockstep|realtime] [-p rate:=1.0] [-p timeout:=10.0] [-p recorder:=true]
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+
+from cpf_coordination.config import ConfigError
+from cpf_msgs.msg import Ack, RunControl, Step
+from cpf_msgs_py import topics
+from cpf_msgs_py.convert import time_msg
+from cpf_vehicle.node import load_run_scenario
+
+
+class ClockNode(Node):
+    def __init__(self):
+        super().__init__("clock")
+        self.declare_parameter("scenario_file", "")
+        self.declare_parameter("base_dir", "")
+        self.declare_parameter("mode", "lockstep")
+        self.declare_parameter("rate", 1.0)
+        self.declare_parameter("timeout", 10.0)
+        self.declare_parameter("startup_timeout", 60.0)
+        self.declare_parameter("recorder", True)
+        self.declare_parameter("participants", [""])   # override (bare-barrier benchmark)
+        scenario = load_run_scenario(self)
+        self.mode = self.get_parameter("mode").value
+        if self.mode not in ("lockstep", "realtime"):
+            raise ConfigError(None, "mode", self.mode, "'lockstep' or 'realtime'")
+        self.rate = float(self.get_parameter("rate").value)
+        if not self.rate > 0:
+            raise ConfigError(None, "rate", self.rate, "a real-time factor > 0")
+        self.timeout = float(self.get_parameter("timeout").value)
+        self.startup_timeout = float(self.get_parameter("startup_timeout").value)
+        self.dt, self.last_step = scenario.dt, scenario.n_steps - 1
+        override = [p for p in self.get_parameter("participants").value if p]
+        self.vehicles = override or scenario.names
+        self.stepping = self.vehicles + ([] if override else [topics.RELAY])
+        self.waiting_for = set(self.stepping)
+        if self.get_parameter("recorder").value:
+            self.waiting_for.add(topics.RECORDER)
+        self.ready: set[str] = set()
+        self.acks: dict[int, dict[str, Ack]] = {}
+        self.step = -1
+        self.sent_total = 0
+        self.result: RunControl | None = None
+        self.started = self.last_progress = time.monotonic()
+        self.wall_start = 0.0
+
+        lockstep, latched = topics.lockstep_qos(), topics.latched_qos()
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, lockstep)
+        self.step_pub = self.create_publisher(Step, topics.STEP, lockstep)
+        self.control_pub = self.create_publisher(RunControl, topics.CONTROL, latched)
+        self.scenario_pub = self.create_publisher(String, topics.SCENARIO, latched)
+        self.create_subscription(Ack, topics.ACK, self.on_ack, lockstep)
+        text = Path(self.get_parameter("scenario_file").value).read_text()
+        self.scenario_pub.publish(String(data=text))
+        self.control_pub.publish(RunControl(state=RunControl.RUNNING, last_step=self.last_step))
+        self.create_timer(0.25, self.watchdog)
+
+    # -- the barrier -------------------------------------------------------------------------
+    def on_ack(self, msg: Ack):
+        if msg.step == topics.READY_STEP:
+            if msg.participant in self.waiting_for:
+                self.ready.add(msg.participant)
+                if self.step < 0 and self.ready >= self.waiting_for:
+                    self.wall_start = time.monotonic()
+                    self.publish_step(0, [0] * len(self.vehicles))
+            return
+        if msg.step < self.step or msg.participant not in self.stepping:
+            return
+        self.acks.setdefault(msg.step, {})[msg.participant] = msg
+        acks = self.acks.get(self.step, {})
+        if len(acks) == len(self.stepping):
+            del self.acks[self.step]
+            self.sent_total += sum(acks[v].sent for v in self.vehicles)
+            if self.step == self.last_step:
+                self.finish(RunControl.DONE, f"completed {self.last_step + 1} steps")
+                return
+            relay = acks.get(topics.RELAY)
+            if relay is not None:
+                counts = dict(zip(relay.vehicles, relay.deliveries))
+                inbox = [counts.get(v, 0) for v in self.vehicles]
+            else:
+                inbox = [0] * len(self.vehicles)
+            self.publish_step(self.step + 1, inbox)
+
+    def publish_step(self, k: int, inbox: list[int]):
+        t = k * self.dt
+        if self.mode == "realtime":
+            delay = self.wall_start + t / self.rate - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)   # nothing else is due on this node while it paces
+        self.step = k
+        self.last_progress = time.monotonic()
+        self.clock_pub.publish(Clock(clock=time_msg(t)))
+        self.step_pub.publish(Step(step=k, t=t, vehicles=self.vehicles, inbox_counts=inbox))
+        self.report_progress(k)
+
+    def report_progress(self, k: int, every: float = 0.5):
+        now = time.monotonic()
+        if k == 0 or k == self.last_step or now - getattr(self, "_printed", 0.0) >= every:
+            self._printed = now
+            print(f"progress {k} {now - self.wall_start:.6f} {self.sent_total}", flush=True)
+
+    # -- ending ------------------------------------------------------------------------------
+    def watchdog(self):
+        if self.result is not None:
+            return
+        now = time.monotonic()
+        if self.step < 0 and now - self.started > self.startup_timeout:
+            missing = sorted(self.waiting_for - self.ready)
+            self.finish(RunControl.ABORTED, f"not ready after {self.startup_timeout:g} s: "
+                        + ", ".join(missing))
+        elif self.step >= 0 and now - self.last_progress > self.timeout:
+            missing = sorted(set(self.stepping) - set(self.acks.get(self.step, {})))
+            self.finish(RunControl.ABORTED,
+                        f"no ack for step {self.step} (t = {self.step * self.dt:g} s) from "
+                        f"{', '.join(missing)} within {self.timeout:g} s: the participant "
+                        "died or hangs")
+
+    def finish(self, state: int, reason: str):
+        self.result = RunControl(state=state, last_step=self.step, reason=reason)
+        self.control_pub.publish(self.result)
+        self.control_pub.wait_for_all_acked(Duration(seconds=2.0))
+
+
+def main(argv=None) -> int:
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = ClockNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and node.result is None:
+            executor.spin_once(timeout_sec=0.2)
+        if node.result is None:
+            return 130
+        if node.result.state == RunControl.ABORTED:
+            print(f"[clock] run aborted: {node.result.reason}", file=sys.stderr, flush=True)
+            return 3
+        return 0
+    except ConfigError as exc:
+        print(f"[clock] scenario refused: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 130
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

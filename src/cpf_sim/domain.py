@@ -1,0 +1,53 @@
+"""ROS_DOMAIN_ID allocation: every run and every test gets a domain no other live run holds.
+
+A domain is held by an exclusive `flock` on a file under the system temp folder for as long
+as the returned `DomainLease` is open; the lock dies with the process, so a crashed run never
+leaks its domain. Parallel runs on one host therefore never hear each other.
+"""
+from __future__ import annotations
+
+import fcntl
+import os
+import tempfile
+from pathlib import Path
+
+LOCK_DIR = Path(tempfile.gettempdir()) / "cpf-ros-domains"
+FIRST, LAST = 10, 200  # FastDDS maps domains 0..232 to ports; stay clear of 0 (the default)
+
+
+class DomainLease:
+    def __init__(self, domain_id: int, handle):
+        self.domain_id, self._handle = domain_id, handle
+
+    def env(self, base: dict | None = None) -> dict:
+        """An environment for child processes on this domain."""
+        env = dict(os.environ if base is None else base)
+        env["ROS_DOMAIN_ID"] = str(self.domain_id)
+        return env
+
+    def release(self) -> None:
+        if self._handle is not None:
+            self._handle.close()
+            self._handle = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
+
+
+def allocate_domain(preferred: int | None = None) -> DomainLease:
+    LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    span = LAST - FIRST + 1
+    start = preferred if preferred is not None else FIRST + os.getpid() % span
+    for offset in range(span):
+        domain = FIRST + (start - FIRST + offset) % span
+        handle = open(LOCK_DIR / f"{domain}.lock", "w")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        return DomainLease(domain, handle)
+    raise RuntimeError(f"no free ROS domain in {FIRST}..{LAST} (all held by other cpf runs)")

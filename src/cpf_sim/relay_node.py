@@ -1,0 +1,140 @@
+"""The relay node: the communication medium of a run (topology, delays, loss, all seeded).
+
+It only moves data: scheduling is `cpf_coordination.links.Relay`, the very object the
+in-process runner uses. Once it holds every vehicle's Ack k and all the packets those acks
+announce, it schedules them, publishes the Delivery due at step k+1 to each vehicle's inbox,
+then Ack{k, deliveries for k+1 per vehicle} to the clock.
+
+    python -m cpf_sim.relay_node --ros-args -p scenario_file:=run/scenario.yaml
+"""
+from __future__ import annotations
+
+import sys
+from collections import defaultdict
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from cpf_coordination.config import ConfigError
+from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RelayStats, RunControl
+from cpf_msgs_py import topics
+from cpf_msgs_py.convert import msg_to_packet, packet_to_msg, time_msg
+from cpf_vehicle.node import load_run_scenario
+
+
+class RelayNode(Node):
+    def __init__(self):
+        super().__init__("relay")
+        self.declare_parameter("scenario_file", "")
+        self.declare_parameter("base_dir", "")
+        self.declare_parameter("recorder", True)
+        scenario = load_run_scenario(self)
+        self.names, self.dt = scenario.names, scenario.dt
+        self.relay = scenario.relay()
+        self.step = 0                                   # next step to close
+        self.acks: dict[int, dict[str, int]] = defaultdict(dict)
+        self.packets: dict[int, list] = defaultdict(list)
+        self.counts: dict[tuple[int, str], int] = defaultdict(int)
+        self.malformed = 0
+        self.done = False
+
+        lockstep, latched = topics.lockstep_qos(), topics.latched_qos()
+        self.inbox_pubs = {n: self.create_publisher(Delivery, topics.inbox_topic(n), lockstep)
+                           for n in self.names}
+        self.ack_pub = self.create_publisher(Ack, topics.ACK, lockstep)
+        self.stats_pub = self.create_publisher(RelayStats, topics.RELAY_STATS, lockstep)
+        self.packet_subs = [
+            self.create_subscription(CoordinationPacket, topics.packets_topic(n),
+                                     lambda m, n=n: self.on_packet(n, m), lockstep)
+            for n in self.names]
+        self.ack_sub = self.create_subscription(Ack, topics.ACK, self.on_ack, lockstep)
+        self.create_subscription(RunControl, topics.CONTROL, self.on_control, latched)
+        recorder = 1 if self.get_parameter("recorder").value else 0
+        self.needed = [(p.get_subscription_count, 1 + recorder) for p in self.inbox_pubs.values()]
+        self.needed += [(self.ack_pub.get_subscription_count, 1 + recorder),
+                        (self.stats_pub.get_subscription_count, recorder)]
+        self.needed += [(s.get_publisher_count, 1) for s in self.packet_subs]
+        self.ready_timer = self.create_timer(0.05, self.announce_ready)
+
+    def announce_ready(self):
+        if all(count() >= n for count, n in self.needed):
+            self.ready_timer.cancel()
+            self.ack_pub.publish(Ack(step=topics.READY_STEP, participant=topics.RELAY))
+
+    def on_packet(self, vehicle: str, msg: CoordinationPacket):
+        try:
+            p = msg_to_packet(msg, self.dt)
+        except (ValueError, TypeError):
+            self.malformed += 1
+            return
+        if p.sender != self.names.index(vehicle) or msg.step < self.step:
+            self.malformed += 1      # not this topic's vehicle, or for a step already closed
+            return
+        self.packets[msg.step].append(p)
+        self.counts[(msg.step, vehicle)] += 1
+        self.try_close()
+
+    def on_ack(self, msg: Ack):
+        if msg.participant in self.names and msg.step >= self.step:
+            self.acks[msg.step][msg.participant] = msg.sent
+            self.try_close()
+
+    def try_close(self):
+        """Close every step whose acks and announced packets are all in."""
+        while True:
+            k, acks = self.step, self.acks.get(self.step, {})
+            if len(acks) < len(self.names) or any(
+                    self.counts[(k, n)] < acks[n] for n in self.names):
+                return
+            self.relay.submit(k, self.packets.pop(k, []))
+            due = self.relay.due(k + 1)
+            deliveries = []
+            for i, name in enumerate(self.names):
+                packets = due.get(i, [])
+                deliveries.append(len(packets))
+                if packets:
+                    self.inbox_pubs[name].publish(Delivery(
+                        step=k + 1, packets=[packet_to_msg(p, round(p.stamp / self.dt))
+                                             for p in packets]))
+            c = self.relay.counters
+            stats = RelayStats(step=k, received=c.received, delivered=c.delivered, lost=c.lost,
+                               rejected=c.rejected + self.malformed,
+                               in_flight=self.relay.in_flight)
+            stats.header.stamp = time_msg(k * self.dt)
+            self.stats_pub.publish(stats)
+            self.ack_pub.publish(Ack(step=k, participant=topics.RELAY, vehicles=self.names,
+                                     deliveries=deliveries))
+            del self.acks[k]
+            for n in self.names:
+                self.counts.pop((k, n), None)
+            self.step = k + 1
+
+    def on_control(self, msg: RunControl):
+        if msg.state in (RunControl.DONE, RunControl.ABORTED):
+            self.done = True
+
+
+def main(argv=None) -> int:
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = RelayNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not node.done:
+            executor.spin_once(timeout_sec=0.2)
+        return 0
+    except ConfigError as exc:
+        print(f"[relay] scenario refused: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,51 @@
+"""Shared fixtures: a private ROS domain per test, and process spawning that always cleans up."""
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from cpf_sim.domain import allocate_domain
+
+
+@pytest.fixture
+def ros_domain():
+    """A ROS_DOMAIN_ID held for this test only (also exported to this process)."""
+    lease = allocate_domain()
+    previous = os.environ.get("ROS_DOMAIN_ID")
+    os.environ["ROS_DOMAIN_ID"] = str(lease.domain_id)
+    yield lease
+    if previous is None:
+        os.environ.pop("ROS_DOMAIN_ID", None)
+    else:
+        os.environ["ROS_DOMAIN_ID"] = previous
+    lease.release()
+
+
+@pytest.fixture
+def spawn(ros_domain):
+    """spawn(args, **popen_kwargs) -> Popen on the test's domain, in its own process group;
+    every process still alive at teardown is interrupted, then killed — also when the test
+    fails."""
+    procs = []
+
+    def _spawn(args, **kwargs):
+        kwargs.setdefault("env", ros_domain.env())
+        kwargs.setdefault("stdout", subprocess.PIPE)
+        kwargs.setdefault("stderr", subprocess.PIPE)
+        p = subprocess.Popen([sys.executable, *args] if args[0].endswith(".py") or args[0] == "-m"
+                             else args, start_new_session=True, **kwargs)
+        procs.append(p)
+        return p
+
+    yield _spawn
+    for p in procs:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGINT)
+    for p in procs:
+        try:
+            p.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()

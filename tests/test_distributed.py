@@ -1,0 +1,145 @@
+"""The distributed system: real node processes in lockstep reproduce the in-process run.
+
+Each run uses its own ROS domain (the launcher allocates one). Every process a test starts is
+stopped at teardown, also when the test fails: the launcher stops its nodes on SIGINT, and a
+final sweep kills anything still running with the test's run folder on its command line.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cpf_sim.bag import bag_info, iter_messages
+from cpf_sim.runner import run_inprocess
+from cpf_sim.scenario import load_scenario
+from cpf_sim.series import RunSeries
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def sweep(marker: str) -> None:
+    """Kill every process whose command line mentions `marker` (the test's run folder)."""
+    out = subprocess.run(["pgrep", "-f", marker], capture_output=True, text=True).stdout
+    for pid in out.split():
+        if int(pid) != os.getpid():
+            try:
+                os.kill(int(pid), signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+@pytest.fixture
+def run_dir(tmp_path):
+    out = tmp_path / "run"
+    yield out
+    sweep(str(out))
+
+
+def run_cpf(args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "cpf_sim.run", *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=ROOT)
+
+
+@pytest.mark.parametrize("scenario, t_final, sets", [
+    ("scenarios/paper_auv3.yaml", 30.0, []),
+    ("scenarios/strict_feedback_delay.yaml", 12.0, []),
+])
+def test_lockstep_run_reproduces_inprocess_run(run_dir, scenario, t_final, sets):
+    result = run_cpf([scenario, "--mode", "distributed", "--t-final", str(t_final),
+                      "--out", str(run_dir), *sets])
+    assert result.returncode == 0, result.stderr
+    assert "ROS_DOMAIN_ID=" in result.stderr
+    distributed = RunSeries.load(run_dir / "series.npz")
+    reference, _ = run_inprocess(load_scenario(ROOT / scenario, t_final=t_final))
+    assert distributed.names == reference.names
+    assert len(reference.packets) > 0, "the comparison needs transmissions"
+    # the same transmission instants (every packet: step, sender, receiver, sequence, kind)
+    assert np.array_equal(distributed.packets, reference.packets)
+    for field in ("gamma", "gamma_dot", "v_tilde", "pf_error", "estimate_error"):
+        np.testing.assert_allclose(distributed.data[field], reference.data[field],
+                                   rtol=0, atol=1e-9, err_msg=field)
+    np.testing.assert_allclose(distributed.position, reference.position, rtol=0, atol=1e-9)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["mode"] == "distributed"
+    assert summary["tx_total"] == int(np.sum(reference.packets["kind"] == 0))
+    for name in ("fig_trajectories.png", "fig_errors.png", "fig_transmissions.png"):
+        assert (run_dir / name).stat().st_size > 10_000
+
+
+def test_recording_decodes_with_two_implementations(run_dir):
+    result = run_cpf(["scenarios/paper_auv3.yaml", "--mode", "distributed", "--t-final", "20",
+                      "--out", str(run_dir)])
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((run_dir / "summary.json").read_text())
+    bag = run_dir / "recording"
+    meta = (bag / "metadata.yaml").read_text()
+    assert "version: 9" in meta and "storage_identifier: mcap" in meta
+
+    # 1. mcap + mcap_ros2 (the reference decoder)
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    data_packets = 0
+    mcap_file = next(bag.glob("*.mcap"))
+    with open(mcap_file, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        profile = reader.get_header().profile
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+            assert "offered_qos_profiles" in channel.metadata
+            if channel.topic.endswith("/packets") and decoded.kind == 0:
+                data_packets += 1
+    assert profile == "ros2"
+    assert data_packets == summary["tx_total"] > 0
+
+    # 2. rosbags (an independent implementation of rosbag2 + CDR)
+    from rosbags.highlevel import AnyReader
+    counts = {}
+    with AnyReader([bag]) as reader:
+        for connection, _, raw in reader.messages():
+            msg = reader.deserialize(raw, connection.msgtype)
+            counts[connection.topic] = counts.get(connection.topic, 0) + 1
+            if connection.topic == "/auv1/status":
+                assert msg.name == "auv1"
+    steps = summary["steps"]
+    for name in ("auv1", "auv2", "auv3"):
+        assert counts[f"/{name}/status"] == steps
+    assert counts["/cpf/step"] == steps
+    info = bag_info(bag)
+    assert sum(counts.values()) == info.message_count
+
+
+def test_killing_a_vehicle_stops_the_run_and_names_it(run_dir):
+    proc = subprocess.Popen([sys.executable, "-m", "cpf_sim.run", "scenarios/paper_auv3.yaml",
+                             "--mode", "distributed", "--out", str(run_dir)],
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True)
+    try:
+        # wait until the run is well under way, then kill auv2's process
+        deadline = time.monotonic() + 120
+        victim = None
+        while time.monotonic() < deadline and victim is None:
+            pids = subprocess.run(["pgrep", "-f", f"{run_dir}.*vehicle:=auv2"],
+                                  capture_output=True, text=True).stdout.split()
+            if pids and (run_dir / "recording").exists():
+                time.sleep(3.0)     # some hundreds of steps
+                victim = int(pids[0])
+            time.sleep(0.2)
+        assert victim is not None, "the run did not start"
+        os.kill(victim, signal.SIGKILL)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            proc.wait(timeout=30)
+    assert proc.returncode == 1
+    assert "auv2" in err.split("run failed")[1] and "SIGKILL" in err
+    # the recording is readable and holds the run up to the kill
+    info = bag_info(run_dir / "recording")
+    assert info.message_count > 100
+    steps = sum(1 for _ in iter_messages(run_dir / "recording", ["/cpf/step"]))
+    assert steps > 10
