@@ -143,3 +143,29 @@ def test_killing_a_vehicle_stops_the_run_and_names_it(run_dir):
     assert info.message_count > 100
     steps = sum(1 for _ in iter_messages(run_dir / "recording", ["/cpf/step"]))
     assert steps > 10
+
+
+def test_clock_names_a_silent_participant_after_its_timeout(spawn, tmp_path):
+    """Without the launcher: the clock alone notices the dead vehicle and names it."""
+    import yaml
+    scenario = load_scenario(ROOT / "scenarios/paper_auv3.yaml", t_final=400)
+    file = tmp_path / "scenario.yaml"
+    file.write_text(yaml.safe_dump(scenario.data, sort_keys=False))
+    common = ["--ros-args", "-p", f"scenario_file:={file}",
+              "-p", f"base_dir:={ROOT / 'scenarios'}", "-p", "recorder:=false"]
+    spawn(["-m", "cpf_sim.relay_node", *common])
+    vehicles = {n: spawn(["-m", "cpf_vehicle.node", *common, "-r", f"__ns:=/{n}",
+                          "-p", f"vehicle:={n}"]) for n in scenario.names}
+    clock = spawn(["-m", "cpf_sim.clock_node", *common, "-p", "timeout:=2.0"])
+    for line in clock.stdout:                      # progress lines: wait for step > 100
+        parts = line.split()
+        if parts and parts[0] == b"progress" and int(parts[1]) > 100:
+            break
+    vehicles["auv3"].kill()
+    _, err = clock.communicate(timeout=60)
+    assert clock.returncode == 3
+    message = err.decode()
+    assert "aborted" in message and "auv3" in message and "auv1" not in message
+    # the other nodes stop on the latched ABORTED state
+    for name in ("auv1", "auv2"):
+        assert vehicles[name].wait(timeout=20) == 0

@@ -137,7 +137,9 @@ class ClockNode(Node):
             self.finish(RunControl.ABORTED, f"not ready after {self.startup_timeout:g} s: "
                         + ", ".join(missing))
         elif self.step >= 0 and now - self.last_progress > self.timeout:
-            missing = sorted(set(self.stepping) - set(self.acks.get(self.step, {})))
+            acked = set(self.acks.get(self.step, {}))
+            # the relay acks only after every vehicle: name it only when no vehicle is missing
+            missing = sorted(set(self.vehicles) - acked) or sorted(set(self.stepping) - acked)
             self.finish(RunControl.ABORTED,
                         f"no ack for step {self.step} (t = {self.step * self.dt:g} s) from "
                         f"{', '.join(missing)} within {self.timeout:g} s: the participant "

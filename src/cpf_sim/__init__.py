@@ -1,0 +1,1 @@
+"""Scenarios, runners, ROS 2 clock/relay/recorder nodes, analysis, plots and tools."""

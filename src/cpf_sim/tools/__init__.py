@@ -1,0 +1,160 @@
+"""`cpf`: the part of ros2cli (ros2 topic / node / bag) cpf's users need, for the PyPI wheels.
+
+One entry point, `cpf` (`cli.py`), with verb classes in ros2cli's style — one small class per
+verb with `add_arguments(parser)` and `main(args)` returning an exit status (0 / None) or an
+error message (printed to stderr, exit status 1):
+
+    cpf topic list|echo|hz|bw|info     (topic.py)
+    cpf node list                      (node.py)
+    cpf bag info|play|plot             (bagverbs.py)
+
+The arithmetic (rates, bandwidth, playback timing) is in `rates.py`, free of ROS.
+
+This module holds what every verb that joins the graph shares: `add_graph_arguments`
+(`--domain-id`, `--spin-time`) and `GraphNode`, ros2cli's daemon-less DirectNode: a hidden
+node (`_cpf_cli_<pid>`, so `cpf node list` leaves it out like `ros2 node list` leaves out
+ros2cli's) on one SingleThreadedExecutor that first spins for discovery. rclpy is imported
+lazily so that `rates.py` and `--help` need no ROS.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+__all__ = ["VerbError", "add_graph_arguments", "GraphNode", "warn", "DEFAULT_SPIN_TIME"]
+
+#: seconds a verb spins for discovery before it answers (ros2cli's DirectNode: 0.5 s; cpf
+#: verbs that look for one topic stop as soon as it appears)
+DEFAULT_SPIN_TIME = 1.0
+HIDDEN_NODE_PREFIX = "_cpf_cli"
+
+
+class VerbError(RuntimeError):
+    """An error a verb reports as one line on stderr, exit status 1 (like ros2cli)."""
+
+
+def warn(text: str) -> None:
+    """A warning on stderr (ros2cli prints its WARNING lines on stdout; cpf keeps stdout
+    for the data so that it can be piped)."""
+    print(text, file=sys.stderr, flush=True)
+
+
+def _domain_id(text: str) -> int:
+    import argparse
+
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= 232:
+        raise argparse.ArgumentTypeError("domain id must be an integer in 0..232")
+    return value
+
+
+def _non_negative_float(text: str) -> float:
+    import argparse
+
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not value >= 0:
+        raise argparse.ArgumentTypeError("value must be a non-negative number")
+    return value
+
+
+def add_graph_arguments(parser) -> None:
+    """`--domain-id N` and `--spin-time S`, on every verb that joins the graph."""
+    parser.add_argument(
+        "--domain-id", type=_domain_id, metavar="N", default=None,
+        help="ROS_DOMAIN_ID to join (default: the ROS_DOMAIN_ID environment variable, else 0)")
+    parser.add_argument(
+        "--spin-time", type=_non_negative_float, metavar="S", default=DEFAULT_SPIN_TIME,
+        help=f"spin time to wait for discovery, in seconds (default: {DEFAULT_SPIN_TIME})")
+
+
+class GraphNode:
+    """A hidden rclpy node on its own SingleThreadedExecutor, as a context manager.
+
+    Sets ROS_DOMAIN_ID from `--domain-id` before rclpy.init. `spin_for(seconds, until)`
+    spins the executor (never a busy loop) until the time is up or `until()` holds.
+    """
+
+    def __init__(self, args, *, parameter_overrides=None):
+        self.spin_time = getattr(args, "spin_time", DEFAULT_SPIN_TIME)
+        domain = getattr(args, "domain_id", None)
+        if domain is not None:
+            os.environ["ROS_DOMAIN_ID"] = str(domain)
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(f"{HIDDEN_NODE_PREFIX}_{os.getpid()}",
+                                      context=self.context,
+                                      parameter_overrides=parameter_overrides or [])
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def close(self) -> None:
+        try:
+            self.executor.shutdown(timeout_sec=0.5)
+        except Exception:
+            pass
+        try:
+            self.node.destroy_node()
+        except Exception:
+            pass
+        self._rclpy.try_shutdown(context=self.context)
+
+    def ok(self) -> bool:
+        return self.context.ok()
+
+    def spin_once(self, timeout_sec: float = 0.1) -> None:
+        self.executor.spin_once(timeout_sec=timeout_sec)
+
+    def spin_for(self, seconds: float | None, until=None, step: float = 0.05) -> bool:
+        """Spin for `seconds` (None: forever) or until `until()`; returns whether `until()`
+        held (True when there is no `until`)."""
+        deadline = None if seconds is None else time.monotonic() + seconds
+        while self.ok():
+            if until is not None and until():
+                return True
+            remaining = None if deadline is None else deadline - time.monotonic()
+            if remaining is not None and remaining <= 0:
+                break
+            self.executor.spin_once(timeout_sec=step if remaining is None
+                                    else min(step, remaining))
+        return until is None or bool(until())
+
+    def discover(self) -> None:
+        """ros2cli's DirectNode: spin the whole spin time so that discovery settles."""
+        self.spin_for(self.spin_time)
+
+    # -- graph queries ------------------------------------------------------------------
+    def topic_types(self, topic: str) -> list[str] | None:
+        for name, types in self.node.get_topic_names_and_types():
+            if name == topic:
+                return list(types)
+        return None
+
+    def wait_for_topic(self, topic: str, seconds: float | None, settle: float = 0.2):
+        """Spin until `topic` is in the graph (then `settle` s more, so that the rest of its
+        endpoints are discovered too) or `seconds` are up; returns its types or None."""
+        started = time.monotonic()
+        found = self.spin_for(seconds, until=lambda: self.topic_types(topic) is not None)
+        if found and settle > 0:
+            left = settle if seconds is None else min(settle, seconds -
+                                                      (time.monotonic() - started))
+            if left > 0:
+                self.spin_for(left)
+        return self.topic_types(topic)

@@ -1,0 +1,80 @@
+"""The `cpf` command: `cpf <command> <verb> [args]`, ros2cli-style.
+
+    cpf topic list|echo|hz|bw|info ...
+    cpf node list ...
+    cpf bag info|play|plot ...
+
+Each verb is a small class (`add_arguments(parser)`, `main(args)`); `main` returns 0 / None
+on success or an error message, which is printed to stderr with exit status 1 — like ros2cli.
+Ctrl-C ends any verb without a traceback with exit status 2 (`signal.SIGINT`), as ros2cli's
+`main` returns.
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+
+COMMANDS = {
+    "topic": ("Various topic related sub-commands", "cpf_sim.tools.topic"),
+    "node": ("Various node related sub-commands", "cpf_sim.tools.node"),
+    "bag": ("Various rosbag related sub-commands (cpf recordings)", "cpf_sim.tools.bagverbs"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    import importlib
+
+    parser = argparse.ArgumentParser(
+        prog="cpf", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="cpf is the command-line tool of the cpf ROS 2 system: the parts of "
+                    "`ros2 topic`, `ros2 node` and `ros2 bag` its users need, with the same "
+                    "flags and output.")
+    commands = parser.add_subparsers(title="Commands", metavar="<command>", dest="_command")
+    for cmd, (help_text, module_name) in COMMANDS.items():
+        module = importlib.import_module(module_name)
+        cp = commands.add_parser(cmd, help=help_text, description=help_text,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+        cp.set_defaults(_command_parser=cp)
+        verbs = cp.add_subparsers(title="Commands", metavar="<verb>", dest="_verb_name")
+        for verb_cls in module.VERBS:
+            verb = verb_cls()
+            doc = (verb_cls.__doc__ or "").strip().splitlines()[0]
+            vp = verbs.add_parser(verb.name, help=doc, description=doc,
+                                  formatter_class=argparse.RawDescriptionHelpFormatter)
+            verb.add_arguments(vp)
+            vp.set_defaults(_verb=verb)
+    return parser
+
+
+def main(argv=None) -> int:
+    from . import VerbError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "_command", None) is None:
+        parser.print_help()
+        return 0
+    verb = getattr(args, "_verb", None)
+    if verb is None:
+        args._command_parser.print_help()
+        return 0
+    try:
+        rc = verb.main(args)
+    except KeyboardInterrupt:
+        return int(signal.SIGINT)
+    except (VerbError, RuntimeError) as e:
+        rc = str(e)
+    except BrokenPipeError:         # e.g. `cpf topic echo /x | head`
+        try:
+            sys.stdout = None
+        finally:
+            return 0
+    if isinstance(rc, str):
+        print(rc, file=sys.stderr)
+        return 1
+    return int(rc or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

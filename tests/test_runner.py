@@ -1,0 +1,476 @@
+"""The in-process runner end to end: coordination rates, the invariant (10), estimator
+synchronization (with and without delay), loss, rejected packets, determinism, and the figures
+the strict-feedback scenarios promise.
+
+Every check reads either the recorded series or the live state machines (through the runner's
+observer), never wall-clock time.
+"""
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from cpf_coordination.estimators import estimate_from
+from cpf_coordination.links import Relay, delivery_step
+from cpf_coordination.packets import BROADCAST, Kind, Packet
+from cpf_sim.analysis import bound_violations, coordination_error, summarize
+from cpf_sim.runner import run_inprocess
+from cpf_sim.scenario import SCENARIO_DIR, load_scenario
+
+RING = SCENARIO_DIR / "strict_feedback_ring.yaml"
+DELAY = SCENARIO_DIR / "strict_feedback_delay.yaml"
+TIME_TOL = 1e-9
+
+
+def summary_of(scenario, series, wall=1.0):
+    return summarize(series, scenario=scenario.name, mode="inprocess", seed=scenario.seed,
+                     t_final=scenario.t_final, edges=list(scenario.graph.edges),
+                     offsets=scenario.offsets, windows=scenario.windows, wall_s=wall)
+
+
+def data_packets(series):
+    return series.packets[series.packets["kind"] == int(Kind.DATA)]
+
+
+@pytest.fixture(scope="module")
+def ring_run():
+    sc = load_scenario(RING)
+    series, wall = run_inprocess(sc)
+    return sc, series, summary_of(sc, series, wall)
+
+
+# -- coordination rate with transmission at (almost) every step --------------------------------
+# Transmission at every step. A huge c alone is not enough: the `reference` prediction is often
+# exact to the last bit (gamma_tilde == 0.0, S = 0), and then the step after is one step stale.
+# A huge c_dot (SPEC D3, S = c gamma_tilde^2 + c_dot gamma_tilde_dot^2) also fires whenever the
+# commanded rate changed since the last packet, i.e. at every step of the transient.
+FULL_INFO = ["communication.c=1.0e+300", "communication.c_dot=1.0e+300",
+             "events=[]", "windows={}"]
+
+
+@pytest.mark.parametrize("gains", [None, (0.1, 0.25, 0.15, 0.2)], ids=["uniform_k", "per_agent_k"])
+def test_disagreement_decays_at_the_rate_of_the_discrete_map(gains):
+    """gamma_{k+1} = gamma_k + dt (v_r 1 - K L gamma_hat_k), gamma_hat_k = gamma_k (sent at k-1,
+    exactly predicted by the `reference` model; tracking law: omega_bar = 0, no override).  The disagreement
+    xi = P gamma (P the projection onto the complement of 1) obeys xi_{k+1} = P M xi_k with
+    M = I - dt K L, so |xi| decays as the largest |eigenvalue| of M off the consensus mode,
+    1 - dt mu_2 (mu_2 the smallest non-zero eigenvalue of K L), i.e. exp(-mu_2 t) to first order."""
+    sets = list(FULL_INFO)
+    if gains:
+        sets += [f"agents.a{i}.coordination={{k: {k}}}" for i, k in enumerate(gains)]
+    sc = load_scenario(RING, sets, t_final=40.0)
+    series, _ = run_inprocess(sc)
+    dt, v_r, n = sc.dt, sc.v_r, len(sc.specs)
+    K = np.diag([s.gains.k for s in sc.specs])
+    if gains:
+        assert_allclose(np.diag(K), gains)
+    else:
+        assert_allclose(np.diag(K), 0.15)
+    L = sc.graph.laplacian
+    M = np.eye(n) - dt * K @ L
+    gamma = series.gamma
+
+    # every agent transmits at every step (step 0 too: the priors carry v_tilde = 0)
+    sends = data_packets(series)
+    assert len(sends) == n * sc.n_steps
+    assert np.array_equal(np.bincount(sends["step"]), np.full(sc.n_steps, n))
+
+    # the one-step map from step 1 on (the packets of step 0 reach the neighbours at step 1):
+    # gamma_hat_j(t_k) = gamma_j(t_(k-1)) + dt (v_r + v_tilde_j(t_(k-1))) = gamma_j(t_k)
+    predicted = gamma[1:-1] @ M.T + dt * v_r
+    assert_allclose(gamma[2:], predicted, rtol=0, atol=1e-12)
+    assert_allclose(series.v_tilde[1:], -gamma[1:] @ (K @ L).T, rtol=0, atol=1e-12)
+
+    # spectrum: K L is similar to K^1/2 L K^1/2, so real, one zero eigenvalue (eigenvector 1)
+    mu = np.sort(np.linalg.eigvals(K @ L).real)
+    assert abs(mu[0]) < 1e-12 and mu[1] > 1e-3
+    mu2 = mu[1]
+    if not gains:
+        assert_allclose(mu2, 0.15 * sc.graph.algebraic_connectivity(), rtol=1e-12)
+    lam = np.linalg.eigvals(M)
+    off_consensus = np.sort(np.abs(lam[np.abs(lam - 1.0) > 1e-12]))
+    rho = off_consensus[-1]
+    assert_allclose(rho, 1.0 - dt * mu2, rtol=1e-12)
+
+    # the disagreement: exact propagation, then the asymptotic rate
+    P = np.eye(n) - np.ones((n, n)) / n
+    xi = gamma @ P.T
+    xi_model = [xi[1]]
+    for _ in range(len(gamma) - 2):
+        xi_model.append(P @ M @ xi_model[-1])
+    assert_allclose(xi[1:], np.array(xi_model), rtol=0, atol=1e-11)
+    norm = np.linalg.norm(xi, axis=1)
+    assert norm[1] > 0.5 and norm[-1] > 1e-7          # well above rounding at the end
+    k0, k1 = int(30.0 / dt), int(40.0 / dt)          # faster modes died out by t = 30
+    measured = -math.log(norm[k1] / norm[k0]) / ((k1 - k0) * dt)
+    assert_allclose(measured, -math.log(rho) / dt, rtol=1e-4)
+    # exp(-mu_2 t) to first order: the discrete rate differs by ~dt mu_2^2 / 2
+    assert abs(measured - mu2) <= dt * mu2 ** 2
+    assert abs(measured - mu2) > 0.0                  # ... and it is the discrete map, not exp
+
+    # the consensus mode: the K^-1 weighted mean of gamma advances at exactly v_r
+    w = 1.0 / np.diag(K)
+    w /= w.sum()
+    assert_allclose(gamma[1:] @ w - gamma[1] @ w, v_r * (series.t[1:] - series.t[1]),
+                    rtol=0, atol=1e-11)
+
+
+# -- the invariant (10) ------------------------------------------------------------------------
+def test_estimate_error_bounded_by_epsilon_at_every_step(ring_run):
+    sc, series, summary = ring_run
+    eps = np.array([1.0 / math.sqrt(s.trigger.c) for s in sc.specs])
+    assert_allclose(eps, 0.02)
+    assert_allclose(series.estimate_bound, np.broadcast_to(eps, series.estimate_bound.shape),
+                    rtol=1e-15)
+    assert np.all(series.estimate_error <= series.estimate_bound + 1e-9)
+    assert np.all(series.trigger_index < 1.0)       # after the trigger decision, S_i < 1
+    assert not bound_violations(series).any()
+    assert summary["estimate_bound_violations"] == 0
+    # not vacuous: the estimates do drift up to the bound before a transmission resets them
+    assert series.estimate_error.max() > 0.9 * eps.max()
+    assert summary["tx_total"] > 100
+
+
+# -- estimator synchronization ------------------------------------------------------------------
+def test_no_delay_copies_equal_internal_estimator_of_non_senders():
+    sc = load_scenario(RING, t_final=60.0)           # transient and most of the slow-down
+    checked, senders_seen = [0], set()
+
+    def observer(k, runtimes, sent):
+        senders = {p.sender for p in sent if p.kind is Kind.DATA}
+        senders_seen.update((k, i) for i in senders)
+        for rt in runtimes:
+            i = rt.index
+            if i in senders:
+                continue
+            internal = rt.logic.links[BROADCAST].internal
+            for j in rt.logic.neighbours:
+                copy = runtimes[j].logic.copies[i]
+                assert copy.estimate == internal, (k, i, j)
+                assert copy.last_sequence == rt.logic.sequence, (k, i, j)
+                checked[0] += 1
+
+    series, _ = run_inprocess(sc, observer=observer)
+    assert checked[0] > 0.9 * 2 * len(sc.specs) * sc.n_steps
+    assert len(senders_seen) == len(data_packets(series)) > 100
+
+
+def test_delayed_links_switch_together_at_the_agreed_instant():
+    """Each link's internal estimator equals the receiver's copy at every step; both switch at
+    the same step, the first with t >= t_k + 2 tau_k + tau_bar (tau_k: delivery step time - send
+    time), to the prediction from the time-tagged data; the scenario meets its figures."""
+    sc = load_scenario(DELAY)
+    assert sc.delay is not None and sc.links.loss == 0.0
+    tau_bar, dt = sc.delay.tau_bar, sc.dt
+    sent_data = {}                         # (sender, sequence) -> (step, packet)
+    delivered = {}                         # (sender, sequence) -> delivery step
+    switches = {}                          # (i, l) -> [(step, estimate)] of i's internal for l
+    copy_switches = {}                     # (i, l) -> [(step, estimate)] of l's copy of i
+    last, timeouts = {}, [0]
+
+    def observer(k, runtimes, sent):
+        timeouts[0] = sum(rt.logic.timeouts for rt in runtimes)
+        for p in sent:
+            if p.kind is Kind.DATA:
+                sent_data[(p.sender, p.sequence)] = (k, p)
+        for rt in runtimes:
+            i = rt.index
+            for l in rt.logic.neighbours:
+                internal = rt.logic.links[l].internal
+                copy = runtimes[l].logic.copies[i]
+                assert internal == copy.estimate, (k, i, l)
+                prev = last.get((i, l))
+                if prev is not None:
+                    if internal is not prev[0]:
+                        switches.setdefault((i, l), []).append((k, internal))
+                    if copy.estimate is not prev[1]:
+                        copy_switches.setdefault((i, l), []).append((k, copy.estimate))
+                    if copy.last_sequence != prev[2]:
+                        delivered[(i, copy.last_sequence)] = k
+                last[(i, l)] = (internal, copy.estimate, copy.last_sequence)
+
+    series, _ = run_inprocess(sc, observer=observer)
+    assert switches == copy_switches
+    assert len(sent_data) == len(data_packets(series)) > 50
+    n_switched = 0
+    for (i, seq), (k, p) in sent_data.items():
+        if (i, seq) not in delivered:                # still in flight at t_final
+            assert k * dt > sc.t_final - 2 * sc.delay.echo_timeout
+            continue
+        m = delivered[(i, seq)]
+        # the medium: the first step m > k with t_m >= t_k + tau(t_k) of that direction
+        model = sc.links.delays[(i, p.receiver)]
+        tau_model = model.base + model.amplitude * math.sin(2 * math.pi * p.stamp / model.period
+                                                            + model.phase)
+        assert m == max(k + 1, math.ceil(k + tau_model / dt - TIME_TOL)), (i, seq)
+        assert m == delivery_step(k, model.delay(p.stamp, None), dt)
+        tau = m * dt - p.stamp
+        due = p.stamp + 2 * tau + tau_bar
+        expected = math.ceil(due / dt - TIME_TOL)
+        if expected > sc.n_steps - 1:
+            continue
+        steps = [s for s, est in switches[(i, p.receiver)] if est.t0 == p.stamp]
+        assert steps == [expected], (i, seq)
+        assert expected * dt >= due - TIME_TOL and (expected - 1) * dt < due - TIME_TOL
+        est = [e for s, e in switches[(i, p.receiver)] if s == expected][0]
+        assert est == estimate_from(sc.estimator, 1, p)
+        n_switched += 1
+    assert n_switched > 50
+    assert timeouts[0] == 0                                  # no loss: every echo came back
+    summary = summary_of(sc, series)
+    assert summary["estimate_bound_violations"] == 0         # the eq. (21) bound
+    assert summary["echo_total"] >= summary["tx_total"] - 2 * len(sc.specs)
+    rec = summary["windows"]["recover"]
+    assert rec["coord_error_max"] < 0.05 and rec["pf_error_max"] < 0.05
+    assert summary["windows"]["slowdown"]["coord_error_max"] > 20 * rec["coord_error_max"]
+
+
+# -- loss --------------------------------------------------------------------------------------
+def test_lost_broadcast_resynchronizes_at_next_delivered_packet():
+    """No delay, Bernoulli loss: a neighbour's copy of i equals i's internal estimator exactly
+    when it holds i's latest packet; a copy that missed one is resynchronized by the next packet
+    that gets through."""
+    sc = load_scenario(RING, ["links.loss=0.25"], seed=5, t_final=60.0)
+    desync, resync = [0], [0]
+    state = {}
+
+    def observer(k, runtimes, sent):
+        senders = {p.sender for p in sent if p.kind is Kind.DATA}
+        for rt in runtimes:
+            i = rt.index
+            for j in rt.logic.neighbours:
+                copy = runtimes[j].logic.copies[i]
+                if i in senders:                 # i reset its estimator; j hears it next step
+                    continue
+                synced = copy.estimate == rt.logic.links[BROADCAST].internal
+                assert synced == (copy.last_sequence == rt.logic.sequence), (k, i, j)
+                if not synced:
+                    desync[0] += 1
+                elif state.get((i, j)) is False:
+                    resync[0] += 1
+                state[(i, j)] = synced
+
+    series, _ = run_inprocess(sc, observer=observer)
+    assert series.lost > 0 and desync[0] > 0 and resync[0] > 0
+    # every DATA packet reaches each neighbour or is counted lost
+    n_rx = int(series.rx[-1].sum())
+    sends = data_packets(series)
+    last_step = sends["step"] == sc.n_steps - 1      # sent at the last step: never delivered
+    assert 2 * (len(sends) - np.count_nonzero(last_step)) <= n_rx + series.lost <= 2 * len(sends)
+
+
+def _delayed_loss_run(observer):
+    sc = load_scenario(DELAY, ["links.loss=0.3"], seed=3, t_final=60.0)
+    return sc, run_inprocess(sc, observer=observer)[0]
+
+
+def test_delayed_loss_switches_stay_paired():
+    """With loss on delayed links a switch happens only for a packet whose echo came back, and
+    then the sender's internal estimator and the receiver's copy switch together."""
+    paired, last = [0], {}
+
+    def observer(k, runtimes, sent):
+        for rt in runtimes:
+            for l, link in rt.logic.links.items():
+                if last.get((rt.index, l)) is not None and link.internal is not last[(rt.index, l)]:
+                    assert link.internal == runtimes[l].logic.copies[rt.index].estimate, k
+                    paired[0] += 1
+                last[(rt.index, l)] = link.internal
+
+    sc, series = _delayed_loss_run(observer)
+    assert series.lost > 10 and paired[0] > 20
+
+
+@pytest.mark.xfail(strict=True, reason="BUG communication.py CommunicationLogic._apply_due: "
+                   "after an echo timeout the link is freed but no fresh packet is forced "
+                   "(SPEC D5), so when the echo (not the data) was lost the receiver's copy "
+                   "stays ahead of the sender's internal estimator while S_i < 1")
+def test_delayed_link_is_synchronized_whenever_idle():
+    """SPEC D5: an unacknowledged packet times out and the sender transmits afresh, so an idle
+    link (no packet outstanding) always has internal estimator == receiver's copy."""
+    def observer(k, runtimes, sent):
+        for rt in runtimes:
+            for l, link in rt.logic.links.items():
+                if link.outstanding is None:
+                    assert link.internal == runtimes[l].logic.copies[rt.index].estimate, \
+                        (k, rt.index, l)
+
+    _delayed_loss_run(observer)
+
+
+# -- rejected packets --------------------------------------------------------------------------
+def _pair(path, k_steps=5):
+    """Two identical sets of runtimes, stepped k_steps without traffic."""
+    sc = load_scenario(path)
+    a, b = sc.runtimes(), sc.runtimes()
+    for k in range(k_steps):
+        for rt in a + b:
+            rt.step(k, [])
+    return sc, a, b
+
+
+def _same_state(x, y):
+    assert np.array_equal(x.x, y.x)
+    assert {j: c.estimate for j, c in x.logic.copies.items()} == \
+        {j: c.estimate for j, c in y.logic.copies.items()}
+    assert {j: c.last_sequence for j, c in x.logic.copies.items()} == \
+        {j: c.last_sequence for j, c in y.logic.copies.items()}
+    assert {l: (ln.internal, ln.outstanding) for l, ln in x.logic.links.items()} == \
+        {l: (ln.internal, ln.outstanding) for l, ln in y.logic.links.items()}
+    assert (x.logic.tx, x.logic.rx, x.logic.sequence) == (y.logic.tx, y.logic.rx, y.logic.sequence)
+
+
+def test_rejected_packets_are_counted_and_change_nothing():
+    sc, a, b = _pair(RING)
+    k, dt = 5, sc.dt
+    t = k * dt
+    good = dict(stamp=t - dt, receiver=BROADCAST, kind=Kind.DATA, gamma=0.3, gamma_dot=0.1,
+                v_r=0.1)
+    bad = [
+        Packet(sender=2, sequence=1, **good),                              # a2 is not a0's neighbour
+        Packet(sender=7, sequence=1, **good),                              # no such agent
+        Packet(sender=1, sequence=1, **{**good, "gamma": math.nan}),       # NaN
+        Packet(sender=1, sequence=2, **{**good, "v_r": math.inf}),         # inf
+        Packet(sender=1, sequence=3, **{**good, "receiver": 3}),           # addressed to a3
+        Packet(sender=1, sequence=4, **{**good, "stamp": t + dt}),         # from the future
+        Packet(sender=1, sequence=0, **good),                              # not newer than the prior
+        Packet(sender=3, sequence=1, **{**good, "kind": Kind.ECHO}),       # echo without delay
+        Packet(sender=3, sequence=1, **{**good, "kind": 7}),               # unknown kind
+    ]
+    sent_a, status_a = a[0].step(k, bad)
+    sent_b, status_b = b[0].step(k, [])
+    assert a[0].logic.rejected == Counter(not_neighbour=2, non_finite=2, wrong_receiver=1,
+                                          future_stamp=1, stale_sequence=1,
+                                          unexpected_echo=1, malformed=1)
+    assert status_a.rx_rejected == a[0].logic.rx_rejected == len(bad)
+    assert status_b.rx_rejected == 0 and status_a.rx == status_b.rx == 0
+    assert sent_a == sent_b
+    _same_state(a[0], b[0])
+    for kk in range(k + 1, k + 50):                 # and it stays so
+        assert a[0].step(kk, [])[0] == b[0].step(kk, [])[0]
+    _same_state(a[0], b[0])
+    # a valid packet after the rejected ones is still applied
+    ok = Packet(sender=1, sequence=1, **{**good, "stamp": (k + 49) * dt})
+    a[0].step(k + 50, [ok])
+    assert a[0].logic.rx == 1 and a[0].logic.copies[1].estimate.gamma0 == 0.3
+
+
+def test_rejected_packets_delayed_protocol():
+    sc, a, b = _pair(DELAY)
+    k, dt = 5, sc.dt
+    t = k * dt
+    base = dict(stamp=t - dt, kind=Kind.DATA, gamma=0.3, gamma_dot=0.1, v_r=0.1)
+    bad = [
+        Packet(sender=1, receiver=BROADCAST, sequence=1, **base),          # delayed links are unicast
+        Packet(sender=1, receiver=0, sequence=99, **{**base, "kind": Kind.ECHO,
+                                                      "echoed_delay": 0.2, "data_stamp": 0.0}),
+        Packet(sender=1, receiver=0, sequence=2, **{**base, "kind": Kind.ECHO,
+                                                      "echoed_delay": -0.2}),
+    ]
+    sent_a, status_a = a[0].step(k, bad)
+    sent_b, _ = b[0].step(k, [])
+    assert a[0].logic.rejected == Counter(wrong_receiver=1, unexpected_echo=1, non_finite=1)
+    assert status_a.rx_rejected == 3 and sent_a == sent_b
+    _same_state(a[0], b[0])
+
+
+def test_relay_refuses_packets_to_non_neighbours():
+    sc = load_scenario(RING)
+    relay = sc.relay()
+    p = Packet(stamp=0.0, sender=0, receiver=2, sequence=1, kind=Kind.DATA)   # a0-a2: no link
+    q = Packet(stamp=0.0, sender=0, receiver=BROADCAST, sequence=2, kind=Kind.DATA)
+    relay.submit(0, [p, q])
+    assert relay.counters.rejected == 1 and relay.counters.received == 2
+    due = relay.due(1)
+    assert sorted(due) == [1, 3] and due[1] == [q] and due[3] == [q]
+    assert relay.in_flight == 0 and isinstance(relay, Relay)
+
+
+# -- determinism -------------------------------------------------------------------------------
+def _run(path, sets, seed, t_final=20.0):
+    series, _ = run_inprocess(load_scenario(path, sets, seed=seed, t_final=t_final))
+    return series
+
+
+def _assert_identical(s1, s2):
+    assert s1.data.keys() == s2.data.keys()
+    for key in s1.data:
+        assert np.array_equal(s1.data[key], s2.data[key], equal_nan=True), key
+    assert np.array_equal(s1.packets, s2.packets) and s1.lost == s2.lost
+
+
+UNIFORM_LOSSY = ["links.loss=0.2", "links.delay={model: uniform, low: 0.1, high: 0.3}",
+                 "links.directed={}"]
+
+
+@pytest.mark.parametrize("path, sets", [(RING, ["links.loss=0.2"]), (DELAY, UNIFORM_LOSSY)],
+                         ids=["no_delay_loss", "uniform_delay_loss"])
+def test_same_seed_same_series_other_seed_other_losses(path, sets):
+    s1, s2 = _run(path, sets, seed=11), _run(path, sets, seed=11)
+    _assert_identical(s1, s2)
+    assert s1.lost > 0
+    s3 = _run(path, sets, seed=12)
+    assert not np.array_equal(s1.rx, s3.rx)            # different packets got through
+    assert (s1.lost, len(s1.packets)) != (s3.lost, len(s3.packets)) \
+        or not np.array_equal(s1.packets, s3.packets)
+
+
+def test_uniform_delays_are_drawn_per_packet():
+    """With random delays each packet's realized delay is its own draw, within [low, high + dt)."""
+    sc = load_scenario(DELAY, UNIFORM_LOSSY[1:], seed=11, t_final=20.0)
+    stamps, delays = {}, {}
+    last = {}
+
+    def observer(k, runtimes, sent):
+        for p in sent:
+            if p.kind is Kind.DATA:
+                stamps[(p.sender, p.sequence)] = p.stamp
+        for rt in runtimes:
+            for j, copy in rt.logic.copies.items():
+                if last.get((j, rt.index), 0) != copy.last_sequence:
+                    tau = k * sc.dt - stamps[(j, copy.last_sequence)]
+                    delays.setdefault((j, rt.index), []).append(tau)
+                last[(j, rt.index)] = copy.last_sequence
+
+    run_inprocess(sc, observer=observer)
+    assert len(delays) == 8                          # every direction carried packets
+    for direction, taus in delays.items():
+        taus = np.array(taus)
+        assert np.all(taus >= 0.1 - TIME_TOL) and np.all(taus < 0.3 + sc.dt + TIME_TOL)
+        if len(taus) >= 5:
+            assert len(np.unique(np.round(taus / sc.dt))) > 1, direction
+
+
+# -- the ring scenario's promises --------------------------------------------------------------
+def test_ring_scenario_meets_its_figures(ring_run):
+    sc, series, summary = ring_run
+    n, steps = len(sc.specs), summary["steps"]
+    assert n >= 4 and steps == sc.n_steps == 6001
+    assert all(s.agent.relative_degree == 1 for s in sc.specs)
+    assert sorted(sc.graph.edges) == [(0, 1), (0, 3), (1, 2), (2, 3)] and sc.delay is None
+    assert summary["estimate_bound_violations"] == 0
+    assert summary["tx_total"] < 0.1 * n * steps
+    assert summary["broadcast_fraction"] == summary["tx_total"] / (n * steps)
+    w = summary["windows"]
+    rec, slow, settle = w["recover"], w["slowdown"], w["settle"]
+    # converged in the last window: small ...
+    assert rec["coord_error_max"] < 0.05 and rec["pf_error_max"] < 0.05
+    # ... and flat
+    t = series.t
+    m = (t >= rec["t0"] - 1e-9) & (t < rec["t1"] - 1e-9)
+    ce = coordination_error(series, sc.graph.edges, sc.offsets)[m]
+    pf = series.pf_error.sum(axis=1)[m]
+    assert np.ptp(ce) < 0.02 and np.ptp(pf) < 0.01
+    assert rec["tx"] <= 2
+    # the slow-down: errors grow, a1 talks much more, and everybody reconverges
+    assert slow["coord_error_max"] > 30 * rec["coord_error_max"]
+    assert slow["tx_rate"] > 20 * max(settle["tx_rate"], 0.1)
+    a1 = data_packets(series)
+    a1 = a1[a1["sender"] == 1]
+    in_slow = (a1["t"] >= 40.0 - 1e-9) & (a1["t"] < 60.0 - 1e-9)
+    assert np.count_nonzero(in_slow) > 0.8 * slow["tx"]
+    assert np.all(series.gamma_dot[(t >= 40.0 - 1e-9) & (t < 60.0 - 1e-9), 1] == 0.02)
