@@ -69,3 +69,20 @@ def run_topics(vehicles: list[str]) -> list[tuple[str, str]]:
     for v in vehicles:
         out += vehicle_topics(v)
     return out
+
+
+def drain(node, seconds: float = 5.0) -> bool:
+    """Wait until every reliable reader acknowledged what `node` published, at most `seconds`.
+
+    A process that exits right after its last publish takes unacknowledged reliable samples
+    with it (the recorder, the slowest reader, loses the run's last statuses). Call it before
+    `destroy_node` on a normal end; returns False when a reader did not acknowledge in time.
+    """
+    import time
+    from rclpy.duration import Duration
+    deadline = time.monotonic() + seconds
+    acked = True
+    for publisher in list(node.publishers):
+        left = max(0.0, deadline - time.monotonic())
+        acked = publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and acked
+    return acked

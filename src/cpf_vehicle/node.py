@@ -141,6 +141,7 @@ def main(argv=None) -> int:
         executor.add_node(node)
         while rclpy.ok() and not node.done:
             executor.spin_once(timeout_sec=0.2)
+        topics.drain(node)
         return 0
     except ConfigError as exc:
         print(f"[vehicle] scenario refused: {exc}", file=sys.stderr)
