@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from cpf_coordination.estimators import estimate_from
+from cpf_coordination.communication import CommunicationLogic, DelayProtocol
+from cpf_coordination.estimators import EstimatorModel, Trigger, estimate_from
 from cpf_coordination.links import Relay, delivery_step
 from cpf_coordination.packets import BROADCAST, Kind, Packet
 from cpf_sim.analysis import bound_violations, coordination_error, summarize
@@ -136,27 +137,55 @@ def test_estimate_error_bounded_by_epsilon_at_every_step(ring_run):
 
 
 # -- estimator synchronization ------------------------------------------------------------------
-def test_no_delay_copies_equal_internal_estimator_of_non_senders():
+def test_no_delay_copies_equal_internal_estimator_at_every_step():
+    """Broadcast protocol: a packet sent at step k is applied by every neighbour at step k + 1,
+    before it uses the estimate. So at every step k, for every agent i and neighbour j, j's copy
+    of i equals i's internal estimator as it stood after step k - 1 (before step 0: the agreed
+    prior); for an agent that does not transmit at k, also after step k. The coordination law
+    used exactly these estimates, and, independently of `report`, the internal estimators
+    satisfy (10) at every step."""
     sc = load_scenario(RING, t_final=60.0)           # transient and most of the slow-down
-    checked, senders_seen = [0], set()
+    n_steps, n = sc.n_steps, len(sc.specs)
+    previous = {i: (estimate_from(sc.estimator, 1, p), 0) for i, p in sc.priors().items()}
+    internal_at = np.full((n_steps, n), np.nan)
+    hat_used = {}                                    # (k, i) -> estimates of i's neighbours
+    checked, senders_seen = [0, 0], set()
 
     def observer(k, runtimes, sent):
+        t = k * sc.dt
         senders = {p.sender for p in sent if p.kind is Kind.DATA}
+        assert all(p.receiver == BROADCAST for p in sent)
         senders_seen.update((k, i) for i in senders)
         for rt in runtimes:
             i = rt.index
-            if i in senders:
-                continue
             internal = rt.logic.links[BROADCAST].internal
+            internal_at[k, i] = internal.at(t)
+            hat_used[(k, i)] = [previous[j][0].at(t) for j in rt.logic.neighbours]
             for j in rt.logic.neighbours:
                 copy = runtimes[j].logic.copies[i]
-                assert copy.estimate == internal, (k, i, j)
-                assert copy.last_sequence == rt.logic.sequence, (k, i, j)
+                assert copy.estimate == previous[i][0], (k, i, j)
+                assert copy.last_sequence == previous[i][1], (k, i, j)
                 checked[0] += 1
+                if i not in senders:
+                    assert copy.estimate == internal, (k, i, j)
+                    checked[1] += 1
+        previous.update({rt.index: (rt.logic.links[BROADCAST].internal, rt.logic.sequence)
+                         for rt in runtimes})
 
     series, _ = run_inprocess(sc, observer=observer)
-    assert checked[0] > 0.9 * 2 * len(sc.specs) * sc.n_steps
+    n_pairs = 2 * len(sc.graph.edges)
+    assert checked[0] == n_pairs * n_steps
+    assert checked[1] > 0.9 * n_pairs * n_steps
     assert len(senders_seen) == len(data_packets(series)) > 100
+    # v_tilde_i(t_k) = -k sum_j (gamma_i - gamma_hat_j(t_k)), gamma_hat_j the senders' estimates
+    k_gain = sc.specs[0].gains.k
+    for (k, i), hat in hat_used.items():
+        expected = -k_gain * sum(series.gamma[k, i] - h for h in hat)
+        assert series.v_tilde[k, i] == pytest.approx(expected, rel=0, abs=1e-15), (k, i)
+    # invariant (10) from the state machines themselves, not from `report`
+    eps = 1.0 / math.sqrt(sc.specs[0].trigger.c)
+    err = np.abs(internal_at - series.gamma)
+    assert np.all(err <= eps + 1e-9) and err.max() > 0.9 * eps
 
 
 def test_delayed_links_switch_together_at_the_agreed_instant():
@@ -172,11 +201,15 @@ def test_delayed_links_switch_together_at_the_agreed_instant():
     copy_switches = {}                     # (i, l) -> [(step, estimate)] of l's copy of i
     last, timeouts = {}, [0]
 
+    echoes = {}                            # (data sender, sequence) -> (step, echo packet)
+
     def observer(k, runtimes, sent):
         timeouts[0] = sum(rt.logic.timeouts for rt in runtimes)
         for p in sent:
             if p.kind is Kind.DATA:
                 sent_data[(p.sender, p.sequence)] = (k, p)
+            else:
+                echoes[(p.receiver, p.sequence)] = (k, p)
         for rt in runtimes:
             i = rt.index
             for l in rt.logic.neighbours:
@@ -213,6 +246,14 @@ def test_delayed_links_switch_together_at_the_agreed_instant():
         expected = math.ceil(due / dt - TIME_TOL)
         if expected > sc.n_steps - 1:
             continue
+        # the echo: sent by the receiver at the delivery step with the measured delay, and
+        # back (over the other direction) no later than the agreed switch
+        e_step, echo = echoes[(i, seq)]
+        assert e_step == m and echo.echoed_delay == pytest.approx(tau, abs=1e-12)
+        back = delivery_step(m, sc.links.delays[(p.receiver, i)].delay(echo.stamp, None), dt)
+        assert back <= expected, (i, seq)
+        # the paper's assumption, on the realized (quantized) delays
+        assert abs((back - m) * dt - tau) <= tau_bar + TIME_TOL, (i, seq)
         steps = [s for s, est in switches[(i, p.receiver)] if est.t0 == p.stamp]
         assert steps == [expected], (i, seq)
         assert expected * dt >= due - TIME_TOL and (expected - 1) * dt < due - TIME_TOL
@@ -221,6 +262,19 @@ def test_delayed_links_switch_together_at_the_agreed_instant():
         n_switched += 1
     assert n_switched > 50
     assert timeouts[0] == 0                                  # no loss: every echo came back
+    # the links: non-homogeneous, time-varying, and |tau^ij(t) - tau^ji(t')| <= tau_bar for all
+    # send times t, t' (sampled), with one step to spare for quantization
+    grid = np.arange(0.0, sc.t_final, dt)
+    curves = {d: np.array([model.delay(t, None) for t in grid])
+              for d, model in sc.links.delays.items()}
+    assert len({tuple(np.round(c, 12)) for c in curves.values()}) == len(curves) == 8
+    assert all(np.ptp(c) > 0.05 for c in curves.values())
+    worst = {}
+    for i, j in sc.graph.edges:
+        worst[(i, j)] = max(curves[(i, j)].max() - curves[(j, i)].min(),
+                            curves[(j, i)].max() - curves[(i, j)].min())
+        assert worst[(i, j)] + dt <= tau_bar + 1e-9, (i, j)
+    assert max(worst.values()) > 0.3                 # the assumption is not vacuous
     summary = summary_of(sc, series)
     assert summary["estimate_bound_violations"] == 0         # the eq. (21) bound
     assert summary["echo_total"] >= summary["tx_total"] - 2 * len(sc.specs)
@@ -285,21 +339,83 @@ def test_delayed_loss_switches_stay_paired():
     assert series.lost > 10 and paired[0] > 20
 
 
-@pytest.mark.xfail(strict=True, reason="BUG communication.py CommunicationLogic._apply_due: "
-                   "after an echo timeout the link is freed but no fresh packet is forced "
-                   "(SPEC D5), so when the echo (not the data) was lost the receiver's copy "
-                   "stays ahead of the sender's internal estimator while S_i < 1")
 def test_delayed_link_is_synchronized_whenever_idle():
-    """SPEC D5: an unacknowledged packet times out and the sender transmits afresh, so an idle
-    link (no packet outstanding) always has internal estimator == receiver's copy."""
+    """SPEC D5: an unacknowledged packet times out and the sender transmits afresh at once, so
+    an idle link (no packet outstanding) always has internal estimator == receiver's copy, also
+    when the echo (not the data) was lost and the receiver had already switched."""
+    idle, echo_lost, timed_out = [0], [0], {}
+
     def observer(k, runtimes, sent):
         for rt in runtimes:
             for l, link in rt.logic.links.items():
+                copy = runtimes[l].logic.copies[rt.index]
                 if link.outstanding is None:
-                    assert link.internal == runtimes[l].logic.copies[rt.index].estimate, \
-                        (k, rt.index, l)
+                    assert link.internal == copy.estimate, (k, rt.index, l)
+                    idle[0] += 1
+            if rt.logic.timeouts > timed_out.get(rt.index, 0):
+                # a timeout at this step: the fresh packet went out at this very step
+                fresh = [p for p in sent if p.sender == rt.index and p.kind is Kind.DATA]
+                assert len(fresh) >= rt.logic.timeouts - timed_out.get(rt.index, 0), k
+                for p in fresh:
+                    copy = runtimes[p.receiver].logic.copies[rt.index]
+                    if copy.estimate != rt.logic.links[p.receiver].internal:
+                        echo_lost[0] += 1        # the receiver had switched, the sender not
+                timed_out[rt.index] = rt.logic.timeouts
 
     _delayed_loss_run(observer)
+    assert sum(timed_out.values()) > 10 and echo_lost[0] > 3 and idle[0] > 10000
+
+
+def test_lost_echo_is_resent_at_the_timeout_and_resynchronizes():
+    """One link, constant delay 2 steps each way, the first echo dropped. Agent 0 transmits once
+    on a blip of its gamma (+0.5, then back on its old prediction), so after the timeout S_0 = 0
+    for its own (old) internal estimator while agent 1 has switched to the blip: only the fresh
+    packet of SPEC D5 resynchronizes the link, and then agent 1's estimate is exact again."""
+    dt, tau, tau_bar = 0.05, 0.1, 0.1
+    proto = DelayProtocol(tau_bar=tau_bar, tau_max=tau, dt=dt)
+    trigger = Trigger(c=100.0)                       # epsilon 0.1
+    priors = {i: Packet(stamp=0.0, sender=i, receiver=BROADCAST, sequence=0, kind=Kind.DATA,
+                        gamma=0.0, gamma_dot=1.0, v_r=1.0) for i in (0, 1)}
+    a, b = (CommunicationLogic(i, (1 - i,), model=EstimatorModel.REFERENCE, relative_degree=1,
+                               trigger=trigger, priors=priors, delay=proto) for i in (0, 1))
+    lag = round(tau / dt)
+    queue, dropped, rec = [], [], []
+    for k in range(60):
+        t = k * dt
+        gamma0 = t + (0.5 if k == 10 else 0.0)
+        out = []
+        for me in (a, b):
+            for due, p in [q for q in queue if q[0] == k and q[1].receiver == me.me]:
+                out += me.receive(t, p)
+        out += a.step(t, gamma0, 1.0, 1.0, 0.0, 0.0)
+        out += b.step(t, t, 1.0, 1.0, 0.0, 0.0)
+        for p in out:
+            if p.kind is Kind.ECHO and not dropped:
+                dropped.append(k)
+                continue
+            queue.append((k + lag, p))
+        rec.append((k, [p for p in out if p.kind is Kind.DATA and p.sender == 0],
+                    a.links[1].internal, b.copies[0].estimate))
+
+    def step_at(x):
+        return math.ceil(x / dt - TIME_TOL)
+
+    send1 = 10
+    switch1 = step_at(send1 * dt + 2 * tau + tau_bar)        # b switches to the blip
+    resend = step_at(send1 * dt + proto.echo_timeout)        # a's echo timeout
+    switch2 = step_at(resend * dt + 2 * tau + tau_bar)       # both switch to the fresh packet
+    assert dropped == [send1 + lag] and a.timeouts == 1 and a.tx == 2 and b.tx == 0
+    assert [k for k, sent, _, _ in rec if sent] == [send1, resend]
+    fresh = rec[resend][1][0]
+    assert fresh.gamma == pytest.approx(resend * dt) and fresh.sequence == 2
+    for k, _, internal, copy in rec:
+        assert (internal == copy) == (not switch1 <= k < switch2), k
+        if k >= switch2:
+            assert internal == estimate_from(EstimatorModel.REFERENCE, 1, fresh)
+            assert copy.at(k * dt) == pytest.approx(k * dt, abs=1e-12)   # exact again
+        elif k >= switch1:
+            assert copy.at(k * dt) == pytest.approx(k * dt + 0.5, abs=1e-12)
+    assert send1 < switch1 < resend < switch2 < 60
 
 
 # -- rejected packets --------------------------------------------------------------------------

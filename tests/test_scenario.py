@@ -14,6 +14,7 @@ from cpf_sim.scenario import SCENARIO_DIR, load_scenario, load_yaml
 
 RING = SCENARIO_DIR / "strict_feedback_ring.yaml"
 DELAY = SCENARIO_DIR / "strict_feedback_delay.yaml"
+PAPER = SCENARIO_DIR / "paper_auv3.yaml"
 
 
 def _edges(d, edges):
@@ -75,6 +76,48 @@ BAD = [
      "links.directed.a0->a2", "{'model': 'none'}", "a direction of a link of the graph"),
     ("unknown_agent_model", RING, lambda d: d["agents"][3].update(model="hovercraft"),
      "agents[3].model", "'hovercraft'", "one of 'strict_feedback', 'auv'"),
+    ("duplicate_agent_name", RING, lambda d: d["agents"][1].update(name="a0"),
+     "agents[1].name", "'a0'", "a name not used by another agent"),
+    ("duplicate_edge", RING, lambda d: d["graph"]["edges"].append(["a1", "a0"]),
+     "graph.edges[4]", "['a1', 'a0']", "each link listed once (edges[0] is ['a0', 'a1']"),
+    ("window_beyond_t_final", RING, _set(["windows", "recover"], [90.0, 130.0]),
+     "windows.recover", "[90.0, 130.0]", "a window ending by the scenario's t_final = 120 s"),
+    # wrong types
+    ("dt_string", RING, _set(["dt"], "fast"), "dt", "'fast'", "a finite number"),
+    ("gain_boolean", RING, _set(["coordination", "k"], True), "coordination.k", "True",
+     "a finite number"),
+    ("seed_float", RING, _set(["seed"], 1.5), "seed", "1.5", "an integer"),
+    ("agents_not_a_list", RING, _set(["agents"], 5), "agents", "5",
+     "a non-empty list of mappings"),
+    ("agent_not_a_mapping", RING, lambda d: d["agents"].__setitem__(0, "a0"), "agents[0]",
+     "'a0'", "a mapping"),
+    ("edges_not_a_list", RING, _set(["graph", "edges"], "a0-a1"), "graph.edges", "'a0-a1'",
+     "a non-empty list of [agent, agent] pairs"),
+    ("edge_not_a_pair", RING, lambda d: d["graph"]["edges"].append(["a0"]), "graph.edges[4]",
+     "['a0']", "a pair [agent, agent]"),
+    ("edge_end_not_a_name", RING, lambda d: d["graph"]["edges"].__setitem__(0, ["a0", ["a1"]]),
+     "graph.edges[0]", "['a0', ['a1']]", "agent names among ['a0', 'a1', 'a2', 'a3']"),
+    ("initial_wrong_length", RING, lambda d: d["agents"][1]["initial"].update(x1=[1.0]),
+     "agents[1].initial.x1", "[1.0]", "a list of 2 finite numbers"),
+    ("events_not_a_list", RING, _set(["events"], {"agent": "a1"}), "events",
+     "{'agent': 'a1'}", "a list of events"),
+    ("event_agent_not_a_name", RING, lambda d: d["events"][0].update(agent=["a1"]),
+     "events[0].agent", "['a1']", "an agent name among"),
+    ("loss_above_one", RING, _set(["links", "loss"], 1.5), "links.loss", "1.5",
+     "a number <= 1.0"),
+    ("negative_delay", DELAY, lambda d: d["links"]["directed"].update(
+        {"a0->a1": {"model": "uniform", "low": -0.1, "high": 0.2}}),
+     "links.directed.a0->a1.low", "-0.1", "a number >= 0"),
+    ("directed_key_not_a_direction", DELAY, lambda d: d["links"]["directed"].update(
+        {"a0-a1": {"model": "none"}}),
+     "links.directed.a0-a1", "{'model': 'none'}", "a direction 'agent->agent'"),
+    # the AUV scenario
+    ("unknown_vehicle", PAPER, lambda d: d["agents"][0].update(vehicle="nautilus"),
+     "agents[0].vehicle", "'nautilus'", "a built-in vehicle (remus100, sirene)"),
+    ("positive_delta1", PAPER, lambda d: d["agents"][2]["controller"].update(delta1=1.0),
+     "agents[2].controller.delta1", "1.0", "a number < 0"),
+    ("auv_without_k2", PAPER, _set(["coordination", "k2"], 0.0),
+     "agents[0].coordination.k2", "0.0", "k2 > 0 for relative-degree-two agents"),
 ]
 
 
@@ -132,22 +175,19 @@ def test_unreadable_and_malformed_files(tmp_path, capsys):
     assert "a mapping at the top level" in _refused([str(listing)], capsys, tmp_path)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG scenario.py _graph: Graph.from_edges raises "
-                   "GraphError for a duplicate edge before the 'each link listed once' "
-                   "check, so main() dies with a traceback instead of a ConfigError")
-def test_duplicate_edge_is_a_config_error(write, capsys, tmp_path):
-    path = write(RING, lambda d: d["graph"]["edges"].append(["a1", "a0"]))
-    err = _refused([str(path)], capsys, tmp_path)
-    assert "graph.edges" in err and "each link listed once" in err
-
-
-@pytest.mark.xfail(strict=True, reason="scenario.py _windows (commit e5d6f00) clips or drops "
-                   "windows beyond t_final instead of refusing them; the file's own t_final "
-                   "should still be enforced (only a --t-final shortening may clip)")
-def test_window_beyond_the_files_t_final_is_refused(write, capsys, tmp_path):
+def test_windows_are_clipped_only_by_a_shortened_run(write):
+    """--t-final (the `t_final` argument) may cut a run below the file's windows: they are
+    clipped, or dropped when they start after the end; the file's own windows must fit."""
+    sc = load_scenario(RING, t_final=50.0)
+    assert sc.windows == {"settle": (20.0, 40.0), "slowdown": (40.0, 50.0)}
+    assert load_scenario(RING).windows["recover"] == (90.0, 120.0)
+    # a scenario lengthened by --t-final keeps its windows
+    assert load_scenario(RING, t_final=200.0).windows["recover"] == (90.0, 120.0)
+    # the bad window is still refused when the run is shortened
     path = write(RING, _set(["windows", "recover"], [90.0, 130.0]))
-    err = _refused([str(path)], capsys, tmp_path)
-    assert "windows.recover = [90.0, 130.0]" in err and "t_final" in err
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(path, t_final=50.0)
+    assert exc.value.key == "windows.recover" and "t_final = 120" in str(exc.value)
 
 
 # -- --set ---------------------------------------------------------------------------------------
@@ -157,6 +197,8 @@ def test_window_beyond_the_files_t_final_is_refused(write, capsys, tmp_path):
     ("graph.edges.9=[a0, a2]", "graph.edges.9", "'9'", "an index below 4"),
     ("links.tau_bar", "links.tau_bar", "'links.tau_bar'", "--set KEY=VALUE"),
     ("dt.x=1", "dt.x", "0.02", "a mapping or list to set a key in"),
+    ("dt=[0.02", "dt", "'[0.02'", "a YAML value after '='"),
+    ("formation={[a0]: 1}", "formation", "'{[a0]: 1}'", "a YAML value after '=' (found unhashable key)"),
 ])
 def test_bad_set_is_refused(assignment, key, value, expected, capsys, tmp_path):
     err = _refused([str(RING), "--set", assignment], capsys, tmp_path)
@@ -196,10 +238,14 @@ def test_set_overrides_by_dotted_path_index_and_name():
     assert load_yaml(RING)["agents"][1]["controller"]["k1"] == 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="apply_override parses values with YAML 1.1 "
-                   "(yaml.safe_load), where 1e30 without a dot is the string '1e30'")
 def test_set_accepts_exponent_without_dot():
+    """YAML 1.1 (PyYAML) reads 1e30 as a string; `--set` takes it as the number it means."""
     assert load_scenario(RING, ["communication.c=1e30"]).specs[0].trigger.c == 1e30
+    with pytest.raises(ConfigError) as exc:             # a number, refused for its sign
+        load_scenario(RING, ["communication.c=-2E-3"])
+    assert exc.value.value == -0.002 and exc.value.expected == "a number > 0"
+    sc = load_scenario(RING, ["communication.c=25E2", "name=1e3x"])
+    assert sc.specs[0].trigger.c == 2500.0 and sc.name == "1e3x"   # not a number: a string
 
 
 def test_main_runs_an_overridden_scenario(tmp_path, capsys):

@@ -10,7 +10,9 @@ Two protocols (Section III.C of the paper):
   l's copy and i's internal estimator for link l switch to the packet's prediction at the agreed
   instant  t_switch = t_k + 2 tau + tau_bar  (eq. (20), SPEC D4; `switch_time`). One packet per
   link is outstanding at a time: the link is busy from the send until the switch, or until the
-  echo times out (then the packet counts as lost and the agent transmits afresh).
+  echo times out (then the packet counts as lost and the agent transmits afresh at that same
+  step, whatever S_i: when only the echo was lost the receiver has switched and the sender has
+  not, and only a fresh packet resynchronizes the link).
 
 Per step the caller does: `receive(t, p)` for each delivered packet (in `Packet.order_key`
 order), then `step(t, state)` which applies due switches and timeouts, evaluates the trigger and
@@ -78,6 +80,8 @@ class _Link:
     # |delta gamma_tilde| over the last window_steps steps, for the eq. (21) bound
     variation: deque = field(default_factory=deque)
     last_error: float = 0.0
+    # set by an echo timeout: transmit afresh at this step whatever S_i (SPEC D5)
+    resend: bool = False
 
 
 @dataclass
@@ -182,7 +186,12 @@ class CommunicationLogic:
             if out.switch_at is not None and out.switch_at <= t + TIME_TOL:
                 link.internal, link.outstanding = out.estimate, None
             elif out.switch_at is None and t >= out.packet.stamp + self.delay.echo_timeout - TIME_TOL:
-                link.outstanding = None   # echo lost (or data lost): transmit afresh
+                # echo lost (or data lost): transmit afresh at this step (SPEC D5). If only the
+                # echo was lost the receiver has already switched to the unacknowledged packet
+                # while this internal estimator has not: waiting for S_i >= 1 would leave the
+                # link desynchronized; the fresh packet resynchronizes it at its agreed switch.
+                link.outstanding = None
+                link.resend = True
                 self.timeouts += 1
 
     def _data(self, t: float, gamma: float, gamma_dot: float, v_r: float, v_tilde: float,
@@ -202,7 +211,8 @@ class CommunicationLogic:
             if link.outstanding is not None:
                 continue
             e = link.internal.at(t) - gamma
-            if self.trigger.index(e, link.internal.rate - gamma_dot) >= 1.0:
+            if link.resend or self.trigger.index(e, link.internal.rate - gamma_dot) >= 1.0:
+                link.resend = False
                 p = self._data(t, gamma, gamma_dot, v_r, v_tilde, omega_bar, l)
                 estimate = estimate_from(self.model, self.relative_degree, p)
                 if self.delay is None:

@@ -64,6 +64,8 @@ class ClockNode(Node):
         if self.get_parameter("recorder").value:
             self.waiting_for.add(topics.RECORDER)
         self.ready: set[str] = set()
+        # Step readers: the vehicles (or barrier participants) and the recorder; not the relay
+        self.step_readers = len(self.vehicles) + (topics.RECORDER in self.waiting_for)
         self.acks: dict[int, dict[str, Ack]] = {}
         self.step = -1
         self.sent_total = 0
@@ -87,9 +89,7 @@ class ClockNode(Node):
         if msg.step == topics.READY_STEP:
             if msg.participant in self.waiting_for:
                 self.ready.add(msg.participant)
-                if self.step < 0 and self.ready >= self.waiting_for:
-                    self.wall_start = time.monotonic()
-                    self.publish_step(0, [0] * len(self.vehicles))
+                self.maybe_start()
             return
         if msg.step < self.step or msg.participant not in self.stepping:
             return
@@ -108,6 +108,14 @@ class ClockNode(Node):
             else:
                 inbox = [0] * len(self.vehicles)
             self.publish_step(self.step + 1, inbox)
+
+    def maybe_start(self):
+        # a reader being matched on its side does not mean this writer matched it yet: a Step
+        # published before that would be lost to it, so wait for both sides
+        if (self.step < 0 and self.result is None and self.ready >= self.waiting_for
+                and self.step_pub.get_subscription_count() >= self.step_readers):
+            self.wall_start = time.monotonic()
+            self.publish_step(0, [0] * len(self.vehicles))
 
     def publish_step(self, k: int, inbox: list[int]):
         t = k * self.dt
@@ -132,8 +140,11 @@ class ClockNode(Node):
         if self.result is not None:
             return
         now = time.monotonic()
+        self.maybe_start()
         if self.step < 0 and now - self.started > self.startup_timeout:
-            missing = sorted(self.waiting_for - self.ready)
+            missing = sorted(self.waiting_for - self.ready) or [
+                f"{topics.STEP} matched {self.step_pub.get_subscription_count()} of "
+                f"{self.step_readers} readers"]
             self.finish(RunControl.ABORTED, f"not ready after {self.startup_timeout:g} s: "
                         + ", ".join(missing))
         elif self.step >= 0 and now - self.last_progress > self.timeout:

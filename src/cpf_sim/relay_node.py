@@ -52,7 +52,9 @@ class RelayNode(Node):
         self.create_subscription(RunControl, topics.CONTROL, self.on_control, latched)
         recorder = 1 if self.get_parameter("recorder").value else 0
         self.needed = [(p.get_subscription_count, 1 + recorder) for p in self.inbox_pubs.values()]
-        self.needed += [(self.ack_pub.get_subscription_count, 1 + recorder),
+        # the relay's own Ack subscription matches its Ack publisher too: count it, or the
+        # ready Ack can go out before the clock is matched and be lost
+        self.needed += [(self.ack_pub.get_subscription_count, 2 + recorder),
                         (self.stats_pub.get_subscription_count, recorder)]
         self.needed += [(s.get_publisher_count, 1) for s in self.packet_subs]
         self.ready_timer = self.create_timer(0.05, self.announce_ready)

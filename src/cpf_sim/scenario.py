@@ -7,6 +7,7 @@ and nodes use: one `VehicleRuntime` per agent and the `Relay` of the medium. Eve
 from __future__ import annotations
 
 import copy
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -53,13 +54,31 @@ def apply_override(data: dict, assignment: str, file: str) -> None:
     for depth, part in enumerate(parts[:-1]):
         node = _child(node, part, ".".join(parts[: depth + 1]), file)
     last = parts[-1]
-    value = yaml.safe_load(text) if text else None
+    value = _override_value(text, key, file)
     if isinstance(node, list):
         node[_index(node, last, key, file)] = value
     elif isinstance(node, dict):
         node[last] = value
     else:
         raise ConfigError(file, key, node, "a mapping or list to set a key in")
+
+
+_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
+
+
+def _override_value(text: str, key: str, file: str):
+    """The value of `--set KEY=TEXT`, parsed as YAML; a plain number with an exponent and no
+    dot (1e30, 2E-3) is a number, although YAML 1.1 (PyYAML) reads it as a string."""
+    if not text:
+        return None
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(file, key, text, f"a YAML value after '=' ({problem})") from None
+    if isinstance(value, str) and _NUMBER.fullmatch(text.strip()):
+        return float(text)
+    return value
 
 
 def _index(node: list, part: str, key: str, file: str) -> int:
@@ -152,18 +171,28 @@ class Scenario:
 
 def load_scenario(path: Path | str | None = None, overrides: list[str] = (),
                   seed: int | None = None, t_final: float | None = None) -> Scenario:
+    """Load, override and validate a scenario file. `t_final` (the `--t-final` option) may
+    shorten the run below the file's windows, which are then clipped; the file's own windows
+    must lie within its own t_final (after `--set` overrides)."""
     path = Path(path) if path else DEFAULT_SCENARIO
     data = load_yaml(path)
     for assignment in overrides:
         apply_override(data, assignment, str(path))
     if seed is not None:
         data["seed"] = seed
+    declared = data.get("t_final")
+    if isinstance(declared, bool) or not isinstance(declared, (int, float)):
+        declared = None            # validated (and refused) as t_final below
     if t_final is not None:
         data["t_final"] = t_final
-    return scenario_from_dict(data, str(path), path.resolve().parent)
+    return scenario_from_dict(data, str(path), path.resolve().parent, horizon=declared)
 
 
-def scenario_from_dict(data: dict, file: str, base_dir: Path) -> Scenario:
+def scenario_from_dict(data: dict, file: str, base_dir: Path,
+                       horizon: float | None = None) -> Scenario:
+    """Validate a scenario mapping. `horizon`: if given, every window must end by it (the
+    file's declared t_final); windows beyond the run's t_final are clipped in any case (a
+    mapping received by a node or read back from a recording of a shortened run)."""
     data = copy.deepcopy(data)
     top = Section(data, "", file)
     name = top.string("name")
@@ -217,7 +246,7 @@ def scenario_from_dict(data: dict, file: str, base_dir: Path) -> Scenario:
                         "agents of one relative degree (the coordination law is common)")
 
     links, delay = _links(top.section("links", {}), graph, names, dt)
-    windows = _windows(top.section("windows", {}), t_final)
+    windows = _windows(top.section("windows", {}), t_final, horizon)
     top.finish()
     return Scenario(name, file, data, dt, t_final, seed, v_r, specs, graph, offsets,
                     estimator, links, delay, windows)
@@ -233,15 +262,18 @@ def _graph(section: Section, index: dict[str, int]) -> Graph:
         if not (isinstance(edge, list) and len(edge) == 2):
             raise section.error(key, edge, "a pair [agent, agent]")
         for end in edge:
-            if end not in index:
+            if not isinstance(end, str) or end not in index:
                 raise section.error(key, edge, f"agent names among {sorted(index)} "
                                                f"('{end}' is not an agent)")
         if edge[0] == edge[1]:
             raise section.error(key, edge, "two different agents (no self-loops)")
-        edges.append((index[edge[0]], index[edge[1]]))
+        pair = (index[edge[0]], index[edge[1]])
+        for m, (i, j) in enumerate(edges):
+            if {i, j} == set(pair):
+                raise section.error(key, edge, f"each link listed once (edges[{m}] is "
+                                               f"{raw[m]!r}; the graph is undirected)")
+        edges.append(pair)
     graph = Graph.from_edges(len(index), edges)
-    if len(graph.edges) != len(edges):
-        raise section.error("edges", raw, "each link listed once")
     if not graph.is_connected():
         isolated = [nm for nm, i in index.items() if not graph.neighbours(i)]
         hint = f" ({', '.join(isolated)} has no link)" if isolated else ""
@@ -271,7 +303,7 @@ def _events(top: Section, index: dict[str, int], t_final: float) -> dict[int, tu
         e = Section(item, f"events[{k}]", top.file)
         e.choice("type", ("limit_gamma_rate",))
         agent = e.raw("agent")
-        if agent not in index:
+        if not isinstance(agent, str) or agent not in index:
             raise e.error("agent", agent, f"an agent name among {sorted(index)}")
         t0 = e.number("t0", nonnegative=True)
         t1 = e.number("t1")
@@ -313,7 +345,7 @@ def _links(section: Section, graph: Graph, names: list[str], dt: float):
         delays[(i, j)] = delays[(j, i)] = default
     directed = section.section("directed", {})
     for key in list(directed.data):
-        parts = key.split("->")
+        parts = key.split("->") if isinstance(key, str) else []
         if len(parts) != 2 or parts[0] not in names or parts[1] not in names:
             raise directed.error(key, directed.data[key], "a direction 'agent->agent'")
         d = (names.index(parts[0]), names.index(parts[1]))
@@ -327,14 +359,15 @@ def _links(section: Section, graph: Graph, names: list[str], dt: float):
     delay = None
     if links.has_delay:
         tau_bar = section.number("tau_bar", nonnegative=True)
-        for i, j in graph.edges:
-            need = links.asymmetry_bound(i, j) + dt
-            if tau_bar < need - 1e-12:
-                raise section.error(
-                    "tau_bar", tau_bar,
-                    f">= {need:g}: link {names[i]}-{names[j]} allows delay asymmetry "
-                    f"{links.asymmetry_bound(i, j):g} s, plus one step dt = {dt:g} s of delay "
-                    "quantization, so that every echo arrives before the agreed switch")
+        # the link that needs the largest tau_bar (first in edge order on a tie) names the bound
+        i, j = max(graph.edges, key=lambda e: links.asymmetry_bound(*e))
+        need = links.asymmetry_bound(i, j) + dt
+        if tau_bar < need - 1e-12:
+            raise section.error(
+                "tau_bar", tau_bar,
+                f">= {need:g}: link {names[i]}-{names[j]} allows delay asymmetry "
+                f"{links.asymmetry_bound(i, j):g} s, plus one step dt = {dt:g} s of delay "
+                "quantization, so that every echo arrives before the agreed switch")
         delay = DelayProtocol(tau_bar=tau_bar, tau_max=links.tau_max, dt=dt)
     else:
         section.raw("tau_bar", None)
@@ -342,9 +375,11 @@ def _links(section: Section, graph: Graph, names: list[str], dt: float):
     return links, delay
 
 
-def _windows(section: Section, t_final: float) -> dict[str, tuple[float, float]]:
-    """Named analysis windows [t0, t1). A run shortened below a window (--t-final) clips it
-    to t_final, or drops it when it starts at or after t_final."""
+def _windows(section: Section, t_final: float,
+             horizon: float | None = None) -> dict[str, tuple[float, float]]:
+    """Named analysis windows [t0, t1). A window must end by `horizon` (the file's t_final)
+    when given; a run shortened below a window (--t-final) clips it to t_final, or drops it
+    when it starts at or after t_final."""
     windows = {}
     for key in list(section.data):
         value = section.raw(key)
@@ -353,6 +388,9 @@ def _windows(section: Section, t_final: float) -> dict[str, tuple[float, float]]
               and 0 <= value[0] < value[1])
         if not ok:
             raise section.error(key, value, "[t0, t1] with 0 <= t0 < t1 (seconds)")
+        if horizon is not None and value[1] > horizon + 1e-9:
+            raise section.error(key, value, f"a window ending by the scenario's t_final = "
+                                f"{horizon:g} s (--t-final, not the file, may shorten a run)")
         if value[0] < t_final:
             windows[key] = (float(value[0]), float(min(value[1], t_final)))
     return windows
