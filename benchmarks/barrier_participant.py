@@ -2,14 +2,14 @@
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
+from rclpy.executors import ExternalShutdownException
+from cpf_msgs_py.lean_node import LeanLoop, LeanNode
 
 from cpf_msgs.msg import Ack, RunControl, Step
 from cpf_msgs_py import topics
 
 
-class BarrierParticipant(Node):
+class BarrierParticipant(LeanNode):
     def __init__(self, name: str):
         super().__init__(name)
         self.name, self.done = name, False
@@ -35,8 +35,7 @@ class BarrierParticipant(Node):
 def main():
     rclpy.init(args=sys.argv)
     node = BarrierParticipant(sys.argv[1])
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
+    executor = LeanLoop(node)
     try:
         while rclpy.ok() and not node.done:
             executor.spin_once(timeout_sec=0.2)

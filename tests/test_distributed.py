@@ -169,3 +169,28 @@ def test_clock_names_a_silent_participant_after_its_timeout(spawn, tmp_path):
     # the other nodes stop on the latched ABORTED state
     for name in ("auv1", "auv2"):
         assert vehicles[name].wait(timeout=20) == 0
+
+
+def test_ctrl_c_stops_every_node_and_leaves_a_readable_recording(run_dir):
+    """A terminal's Ctrl-C (SIGINT to the whole process group) ends the run cleanly."""
+    proc = subprocess.Popen([sys.executable, "-m", "cpf_sim.run", "scenarios/paper_auv3.yaml",
+                             "--mode", "distributed", "--out", str(run_dir)],
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        for line in proc.stderr:        # the first progress line: the run is stepping
+            if "t =" in line:
+                break
+        time.sleep(2.0)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=30)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    left = subprocess.run(["pgrep", "-f", str(run_dir)], capture_output=True, text=True).stdout
+    assert left.split() == [], f"orphaned processes: {left}"
+    steps = sum(1 for _ in iter_messages(run_dir / "recording", ["/cpf/step"]))
+    assert steps > 10

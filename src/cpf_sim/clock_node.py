@@ -24,8 +24,8 @@ from pathlib import Path
 
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
+from rclpy.executors import ExternalShutdownException
+from cpf_msgs_py.lean_node import LeanLoop, LeanNode
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
@@ -36,7 +36,7 @@ from cpf_msgs_py.convert import time_msg
 from cpf_vehicle.node import load_run_scenario
 
 
-class ClockNode(Node):
+class ClockNode(LeanNode):
     def __init__(self):
         super().__init__("clock")
         self.declare_parameter("scenario_file", "")
@@ -167,8 +167,7 @@ def main(argv=None) -> int:
     node = None
     try:
         node = ClockNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        executor = LeanLoop(node)
         while rclpy.ok() and node.result is None:
             executor.spin_once(timeout_sec=0.2)
         if node.result is None:

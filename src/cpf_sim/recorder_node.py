@@ -30,8 +30,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
+from rclpy.executors import ExternalShutdownException
+from cpf_msgs_py.lean_node import LeanLoop, LeanNode
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
@@ -60,7 +60,7 @@ def _qos(durability: DurabilityPolicy, reliability=ReliabilityPolicy.RELIABLE) -
                       durability=durability)
 
 
-class RecorderNode(Node):
+class RecorderNode(LeanNode):
     def __init__(self):
         super().__init__("recorder")
         self.declare_parameter("output", "")
@@ -290,8 +290,7 @@ def main(argv=None) -> int:
     code = 130
     try:
         node = RecorderNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        executor = LeanLoop(node)
         while rclpy.ok() and node.exit_code is None:
             executor.spin_once(timeout_sec=0.1)
         if node.exit_code is not None:

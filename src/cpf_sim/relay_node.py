@@ -13,8 +13,8 @@ import sys
 from collections import defaultdict
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
+from rclpy.executors import ExternalShutdownException
+from cpf_msgs_py.lean_node import LeanLoop, LeanNode
 
 from cpf_coordination.config import ConfigError
 from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RelayStats, RunControl
@@ -23,7 +23,7 @@ from cpf_msgs_py.convert import msg_to_packet, packet_to_msg, time_msg
 from cpf_vehicle.node import load_run_scenario
 
 
-class RelayNode(Node):
+class RelayNode(LeanNode):
     def __init__(self):
         super().__init__("relay")
         self.declare_parameter("scenario_file", "")
@@ -37,6 +37,7 @@ class RelayNode(Node):
         self.packets: dict[int, list] = defaultdict(list)
         self.counts: dict[tuple[int, str], int] = defaultdict(int)
         self.malformed = 0
+        self.last_stats = None
         self.done = False
 
         lockstep, latched = topics.lockstep_qos(), topics.latched_qos()
@@ -99,18 +100,27 @@ class RelayNode(Node):
                     self.inbox_pubs[name].publish(Delivery(
                         step=k + 1, packets=[packet_to_msg(p, round(p.stamp / self.dt))
                                              for p in packets]))
-            c = self.relay.counters
-            stats = RelayStats(step=k, received=c.received, delivered=c.delivered, lost=c.lost,
-                               rejected=c.rejected + self.malformed,
-                               in_flight=self.relay.in_flight)
-            stats.header.stamp = time_msg(k * self.dt)
-            self.stats_pub.publish(stats)
+            self.publish_stats(k)
             self.ack_pub.publish(Ack(step=k, participant=topics.RELAY, vehicles=self.names,
                                      deliveries=deliveries))
             del self.acks[k]
             for n in self.names:
                 self.counts.pop((k, n), None)
             self.step = k + 1
+
+    def publish_stats(self, k: int):
+        """RelayStats at step 0 and whenever a counter changed: the last one holds the run's
+        totals, and a quiet channel costs nothing per step."""
+        c = self.relay.counters
+        counters = (c.received, c.delivered, c.lost, c.rejected + self.malformed,
+                    self.relay.in_flight)
+        if k > 0 and counters == self.last_stats:
+            return
+        self.last_stats = counters
+        stats = RelayStats(step=k, received=counters[0], delivered=counters[1],
+                           lost=counters[2], rejected=counters[3], in_flight=counters[4])
+        stats.header.stamp = time_msg(k * self.dt)
+        self.stats_pub.publish(stats)
 
     def on_control(self, msg: RunControl):
         if msg.state in (RunControl.DONE, RunControl.ABORTED):
@@ -122,8 +132,7 @@ def main(argv=None) -> int:
     node = None
     try:
         node = RelayNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        executor = LeanLoop(node)
         while rclpy.ok() and not node.done:
             executor.spin_once(timeout_sec=0.2)
         topics.drain(node)

@@ -105,6 +105,13 @@ def main(argv=None) -> int:
         except RunFailed as exc:
             print(f"\n[cpf] run failed: {exc}", file=sys.stderr)
             return 1
+        except KeyboardInterrupt:
+            # every node got the SIGINT too and run_distributed has stopped them; the
+            # recorder finished its file
+            print(f"\n[cpf] interrupted; every node stopped. The recording so far is in "
+                  f"{out / 'recording'} (scripts/cpf bag info {out / 'recording'})",
+                  file=sys.stderr)
+            return 130
         # the summary and figures come from the recording, exactly as `cpf bag plot` does
         summary = analyze_recording(recording, out)
     print(f"[cpf] done in {time.perf_counter() - started:.1f} s: tx {summary['tx_total']}, "

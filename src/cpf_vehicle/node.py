@@ -16,8 +16,10 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+
+from cpf_msgs_py.lean_node import LeanLoop, LeanNode
 
 from cpf_coordination.config import ConfigError
 from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RunControl, Step, VehicleStatus
@@ -35,14 +37,16 @@ def load_run_scenario(node: Node):
     return scenario_from_dict(load_yaml(Path(file)), file, Path(base))
 
 
-class VehicleNode(Node):
+class VehicleNode(LeanNode):
     def __init__(self):
         super().__init__("vehicle")
         self.declare_parameter("scenario_file", "")
         self.declare_parameter("base_dir", "")
         self.declare_parameter("vehicle", "")
         self.declare_parameter("recorder", True)     # wait for the recorder before "ready"
-        self.declare_parameter("odom_every", 1)      # publish Odometry every N steps
+        # Odometry is for viewers (RViz, `cpf topic echo`); the full-rate record is the
+        # status. 10 Hz of sim time is what a viewer needs and halves the per-step traffic.
+        self.declare_parameter("odom_period", 0.1)
         scenario = load_run_scenario(self)
         self.name = self.get_parameter("vehicle").value
         if self.name not in scenario.names:
@@ -51,7 +55,7 @@ class VehicleNode(Node):
         self.index = scenario.names.index(self.name)
         self.runtime = scenario.runtime(self.index)
         self.dt = scenario.dt
-        self.odom_every = max(1, int(self.get_parameter("odom_every").value))
+        self.odom_every = max(1, round(self.get_parameter("odom_period").value / self.dt))
         self.done = False
         self.pending: Step | None = None
         self.inbox: dict[int, list] = {}
@@ -137,8 +141,7 @@ def main(argv=None) -> int:
     node = None
     try:
         node = VehicleNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        executor = LeanLoop(node)
         while rclpy.ok() and not node.done:
             executor.spin_once(timeout_sec=0.2)
         topics.drain(node)

@@ -22,11 +22,17 @@ import os
 import sys
 import time
 
-__all__ = ["VerbError", "add_graph_arguments", "GraphNode", "warn", "DEFAULT_SPIN_TIME"]
+__all__ = ["VerbError", "add_graph_arguments", "GraphNode", "warn", "DEFAULT_SPIN_TIME",
+           "FIND_TIME"]
 
 #: seconds a verb spins for discovery before it answers (ros2cli's DirectNode: 0.5 s; cpf
 #: verbs that look for one topic stop as soon as it appears)
 DEFAULT_SPIN_TIME = 1.0
+#: how long a verb waits for something to appear when the discovery spin saw nothing (`topic
+#: info`/`echo` of one topic; list verbs when the graph looked empty): FastDDS re-announces
+#: a participant every 3 s, so one missed first announcement (it happens, on a loaded host)
+#: hides a node for up to 3 s
+FIND_TIME = 4.0
 HIDDEN_NODE_PREFIX = "_cpf_cli"
 
 
@@ -136,9 +142,18 @@ class GraphNode:
                                     else min(step, remaining))
         return until is None or bool(until())
 
+    def sees_others(self) -> bool:
+        """Whether any node but this one is in the graph."""
+        own = self.node.get_name()
+        return any(name != own for name, _ in self.node.get_node_names_and_namespaces())
+
     def discover(self) -> None:
-        """ros2cli's DirectNode: spin the whole spin time so that discovery settles."""
+        """ros2cli's DirectNode: spin the whole spin time so that discovery settles; when the
+        graph still looks empty, wait up to FIND_TIME for a first node (then settle 0.5 s)."""
         self.spin_for(self.spin_time)
+        if not self.sees_others() and FIND_TIME > self.spin_time:
+            if self.spin_for(FIND_TIME - self.spin_time, until=self.sees_others):
+                self.spin_for(0.5)
 
     # -- graph queries ------------------------------------------------------------------
     def topic_types(self, topic: str) -> list[str] | None:

@@ -23,7 +23,7 @@ import builtins
 import sys
 import time
 
-from . import GraphNode, VerbError, add_graph_arguments, warn
+from . import FIND_TIME, GraphNode, VerbError, add_graph_arguments, warn
 from .rates import BandwidthWindow, RateWindow, format_bw, format_hz
 
 DEFAULT_TRUNCATE_LENGTH = 128
@@ -301,8 +301,11 @@ class EchoVerb:
 
         with GraphNode(args) as g:
             topic = expand_topic(g.node, args.topic_name)
-            wait = args.timeout if (args.timeout is not None and msg_cls is None) \
-                else g.spin_time
+            if msg_cls is None:
+                wait = args.timeout if args.timeout is not None \
+                    else max(g.spin_time, FIND_TIME)
+            else:
+                wait = g.spin_time     # only to see the publishers' QoS
             types = g.wait_for_topic(topic, wait)
             if msg_cls is None:
                 if types is None:
@@ -521,7 +524,13 @@ class InfoVerb:
     def main(self, args):
         with GraphNode(args) as g:
             topic = expand_topic(g.node, args.topic_name)
-            g.discover()
+            # the whole spin time, as ros2cli, so that every endpoint is counted; up to
+            # FIND_TIME when the topic has not appeared by then
+            started = time.monotonic()
+            types = g.wait_for_topic(topic, max(g.spin_time, FIND_TIME), settle=0.5)
+            rest = g.spin_time - (time.monotonic() - started)
+            if types is not None and rest > 0:
+                g.spin_for(rest)
             types = g.topic_types(topic)
             if types is None:
                 return f"Unknown topic '{args.topic_name}'"

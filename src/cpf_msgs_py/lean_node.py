@@ -1,0 +1,90 @@
+"""`LeanNode`: an rclpy Node without the entities a lockstep step would pay for at every wait.
+
+rclpy's executor rebuilds its wait set in Python before every wait, entity by entity. A plain
+Node adds six parameter services and, to every publisher and subscription, default QoS-event
+handlers (they only log incompatible QoS): with them a vehicle waits on ~25 entities for the 3
+it needs. The lockstep nodes take their parameters from the command line only and detect a QoS
+mismatch anyway (a writer that never matches its readers keeps the run from starting, and the
+clock says which), so they drop both.
+"""
+from __future__ import annotations
+
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.node import Node
+from rclpy.subscription import Subscription
+
+
+class LeanNode(Node):
+    def __init__(self, node_name: str, **kwargs):
+        kwargs.setdefault("start_parameter_services", False)
+        super().__init__(node_name, **kwargs)
+
+    def create_publisher(self, *args, **kwargs):
+        kwargs.setdefault("event_callbacks", PublisherEventCallbacks(use_default_callbacks=False))
+        return super().create_publisher(*args, **kwargs)
+
+    def create_subscription(self, *args, **kwargs):
+        kwargs.setdefault("event_callbacks",
+                          SubscriptionEventCallbacks(use_default_callbacks=False))
+        return super().create_subscription(*args, **kwargs)
+
+
+class LeanLoop:
+    """Runs one LeanNode's subscription and timer callbacks, in place of SingleThreadedExecutor.
+
+    rclpy's executor spends most of a lockstep step in Python bookkeeping: per wait it re-enters
+    every handle, builds a new wait set, and wraps each callback in a Task. Here one rcl wait
+    set is kept while the node's entities stay the same, and a ready subscription is drained
+    (every queued message, in order) before the next wait. Callbacks run in this thread, one at
+    a time, like a SingleThreadedExecutor with one callback group. Uses rclpy's C extension
+    (`rclpy_implementation`), the same calls the executor itself makes.
+    """
+
+    def __init__(self, node: Node):
+        self.node = node
+        self._key = None
+        self._wait_set = None
+
+    def _prepare(self):
+        subs = list(self.node.subscriptions)
+        timers = [t for t in self.node.timers if not t.is_canceled()]
+        key = tuple(id(e) for e in subs) + (None,) + tuple(id(t) for t in timers)
+        if key != self._key:
+            from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+            self._wait_set = _rclpy.WaitSet(len(subs), 0, len(timers), 0, 0, 0,
+                                            self.node.context.handle)
+            self._key, self._subs, self._timers = key, subs, timers
+        ws = self._wait_set
+        ws.clear_entities()
+        for s in subs:
+            ws.add_subscription(s.handle)
+        for t in timers:
+            ws.add_timer(t.handle)
+        return ws
+
+    def spin_once(self, timeout_sec: float) -> None:
+        from rclpy.executors import ExternalShutdownException
+        context = self.node.context
+        if not context.ok():
+            raise ExternalShutdownException()
+        ws = self._prepare()
+        ws.wait(int(timeout_sec * 1e9))
+        if not context.ok():
+            raise ExternalShutdownException()
+        ready_timers = ws.get_ready_entities("timer")
+        ready_subs = ws.get_ready_entities("subscription")
+        for t in self._timers:
+            # is_timer_ready: rcl reports a cancelled timer as ready
+            if t.handle.pointer in ready_timers and t.handle.is_timer_ready():
+                t.handle.call_timer()
+                t.callback()
+        for s in self._subs:
+            if s.handle.pointer in ready_subs:
+                while True:
+                    taken = s.handle.take_message(s.msg_type, s.raw)
+                    if taken is None:
+                        break
+                    if s._callback_type is Subscription.CallbackType.MessageOnly:
+                        s.callback(taken[0])
+                    else:
+                        s.callback(*taken)
