@@ -1,12 +1,9 @@
 """A participant of the bare lockstep barrier: acks every Step at once (benchmark only)."""
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
-from cpf_msgs_py.lean_node import LeanLoop, LeanNode
-
 from cpf_msgs.msg import Ack, RunControl, Step
 from cpf_msgs_py import topics
+from cpf_msgs_py.lean_node import LeanNode, run_node
 
 
 class BarrierParticipant(LeanNode):
@@ -31,20 +28,13 @@ class BarrierParticipant(LeanNode):
     def on_control(self, msg):
         self.done = msg.state != RunControl.RUNNING
 
+    def exit_status(self):
+        return 0 if self.done else None
+
 
 def main():
-    rclpy.init(args=sys.argv)
-    node = BarrierParticipant(sys.argv[1])
-    executor = LeanLoop(node)
-    try:
-        while rclpy.ok() and not node.done:
-            executor.spin_once(timeout_sec=0.2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node(lambda: BarrierParticipant(sys.argv[1]), label="participant")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

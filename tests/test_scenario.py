@@ -251,7 +251,7 @@ def test_set_accepts_exponent_without_dot():
 def test_main_runs_an_overridden_scenario(tmp_path, capsys):
     out = tmp_path / "run"
     assert run.main([str(RING), "--set", "agents.a1.controller.k1=2", "--t-final", "0.2",
-                     "--seed", "4", "--out", str(out)]) == 0
+                     "--seed", "4", "--mode", "inprocess", "--out", str(out)]) == 0
     saved = yaml.safe_load((out / "scenario.yaml").read_text())
     assert saved["agents"][1]["controller"]["k1"] == 2 and saved["t_final"] == 0.2
     summary = json.loads((out / "summary.json").read_text())

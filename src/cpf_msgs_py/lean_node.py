@@ -9,6 +9,7 @@ clock says which), so they drop both.
 """
 from __future__ import annotations
 
+import rclpy
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.subscription import Subscription
@@ -88,3 +89,42 @@ class LeanLoop:
                         s.callback(taken[0])
                     else:
                         s.callback(*taken)
+
+
+def run_node(make_node, *, label: str, argv=None, refused: tuple = (), timeout_sec: float = 0.2,
+             on_exit=None) -> int:
+    """The `main` of a lockstep node; returns its exit status.
+
+    rclpy.init, `make_node()`, then spin until `node.exit_status()` is not None; on that normal
+    end wait (bounded) until every reliable reader acknowledged what the node published, so
+    that nothing in flight is lost. A configuration error (an exception of `refused`) exits 2
+    with its message; Ctrl-C or SIGTERM (rclpy's handlers shut the context down) exits 130.
+    `on_exit(node)` runs in every case before the node is destroyed (the recorder finishes its
+    file there).
+    """
+    import sys
+
+    from rclpy.executors import ExternalShutdownException
+
+    from cpf_msgs_py.topics import drain
+
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = make_node()
+        loop = LeanLoop(node)
+        while (status := node.exit_status()) is None:
+            loop.spin_once(timeout_sec)
+        drain(node)
+        return status
+    except refused as exc:
+        print(f"[{label}] refused: {exc}", file=sys.stderr, flush=True)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 130
+    finally:
+        if node is not None:
+            if on_exit is not None:
+                on_exit(node)
+            node.destroy_node()
+        rclpy.try_shutdown()

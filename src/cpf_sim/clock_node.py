@@ -22,10 +22,8 @@ import sys
 import time
 from pathlib import Path
 
-import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
-from cpf_msgs_py.lean_node import LeanLoop, LeanNode
+from cpf_msgs_py.lean_node import LeanNode, run_node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
@@ -161,30 +159,19 @@ class ClockNode(LeanNode):
         self.control_pub.publish(self.result)
         self.control_pub.wait_for_all_acked(Duration(seconds=2.0))
 
-
-def main(argv=None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    try:
-        node = ClockNode()
-        executor = LeanLoop(node)
-        while rclpy.ok() and node.result is None:
-            executor.spin_once(timeout_sec=0.2)
-        if node.result is None:
-            return 130
-        if node.result.state == RunControl.ABORTED:
-            print(f"[clock] run aborted: {node.result.reason}", file=sys.stderr, flush=True)
+    def exit_status(self) -> int | None:
+        """0 when the run completed, 3 when it was aborted (the reason on stderr)."""
+        if self.result is None:
+            return None
+        if self.result.state == RunControl.ABORTED:
+            print(f"[clock] run aborted: {self.result.reason}", file=sys.stderr, flush=True)
             return 3
         return 0
-    except ConfigError as exc:
-        print(f"[clock] scenario refused: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 130
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+
+
+def main(argv=None) -> int:
+    return run_node(ClockNode, label="clock", argv=argv, refused=(ConfigError,))
+
 
 
 if __name__ == "__main__":

@@ -29,9 +29,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
-from cpf_msgs_py.lean_node import LeanLoop, LeanNode
+from cpf_msgs_py.lean_node import LeanNode, run_node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
@@ -272,6 +270,9 @@ class RecorderNode(LeanNode):
     def _finish(self, code: int, reason: str):
         self.exit_code, self.end_reason = code, reason
 
+    def exit_status(self) -> int | None:
+        return self.exit_code
+
     def close(self, reason: str | None = None):
         """Finish the MCAP (summary) and metadata.yaml; idempotent."""
         if self.writer.closed:
@@ -285,27 +286,10 @@ class RecorderNode(LeanNode):
 
 
 def main(argv=None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    code = 130
-    try:
-        node = RecorderNode()
-        executor = LeanLoop(node)
-        while rclpy.ok() and node.exit_code is None:
-            executor.spin_once(timeout_sec=0.1)
-        if node.exit_code is not None:
-            code = node.exit_code
-    except (ConfigError, FileExistsError, MessageTypeError) as exc:
-        print(f"[recorder] refused: {exc}", file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 130
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(RecorderNode, label="recorder", argv=argv, timeout_sec=0.1,
+                    refused=(ConfigError, FileExistsError, MessageTypeError),
+                    on_exit=RecorderNode.close)
+
 
 
 if __name__ == "__main__":

@@ -12,9 +12,7 @@ from __future__ import annotations
 import sys
 from collections import defaultdict
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
-from cpf_msgs_py.lean_node import LeanLoop, LeanNode
+from cpf_msgs_py.lean_node import LeanNode, run_node
 
 from cpf_coordination.config import ConfigError
 from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RelayStats, RunControl
@@ -126,26 +124,13 @@ class RelayNode(LeanNode):
         if msg.state in (RunControl.DONE, RunControl.ABORTED):
             self.done = True
 
+    def exit_status(self) -> int | None:
+        return 0 if self.done else None
+
 
 def main(argv=None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    try:
-        node = RelayNode()
-        executor = LeanLoop(node)
-        while rclpy.ok() and not node.done:
-            executor.spin_once(timeout_sec=0.2)
-        topics.drain(node)
-        return 0
-    except ConfigError as exc:
-        print(f"[relay] scenario refused: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node(RelayNode, label="relay", argv=argv, refused=(ConfigError,))
+
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="run_scenario.sh", description=__doc__.split("\n\n")[0])
     p.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO),
                    help=f"scenario YAML (default: {DEFAULT_SCENARIO.name})")
-    p.add_argument("--mode", choices=("inprocess", "distributed"), default="inprocess")
+    p.add_argument("--mode", choices=("inprocess", "distributed"), default="distributed")
     p.add_argument("--out", type=Path, help="run folder (default runs/<scenario>-<UTC time>/)")
     p.add_argument("--seed", type=int)
     p.add_argument("--t-final", type=float, dest="t_final")

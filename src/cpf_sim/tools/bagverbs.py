@@ -295,7 +295,7 @@ class PlayVerb:
                 # reliable: matches both best-effort (rclpy's, rclcpp's TimeSource) and
                 # reliable /clock subscriptions (the run's nodes)
                 clock_pub = g.node.create_publisher(
-                    Clock, CLOCK_TOPIC, QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                    Clock, CLOCK_TOPIC, QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                                                    reliability=ReliabilityPolicy.RELIABLE,
                                                    durability=DurabilityPolicy.VOLATILE))
                 period = PlaybackClock.tick_period(args.clock)

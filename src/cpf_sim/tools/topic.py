@@ -436,9 +436,15 @@ class HzVerb:
 
         filter_fn = compile_filter(args.filter_expr)
         with GraphNode(args) as g:
+            started = time.monotonic()
             topic = expand_topic(g.node, args.topic_name)
             type_name = wait_for_type_blocking(g, topic)
             msg_cls = message_class(type_name)
+            rest = g.spin_time - (time.monotonic() - started)
+            if not args.use_wtime and rest > 0:
+                # the topic was found early: look for a /clock publisher for the rest of the
+                # discovery spin (its endpoint may be discovered a little later)
+                g.spin_for(rest, until=lambda: g.node.count_publishers(CLOCK_TOPIC) > 0)
             if not args.use_wtime and g.node.count_publishers(CLOCK_TOPIC) > 0:
                 g.node.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
                 warn("(measuring in ROS time: /clock is published, so use_sim_time is on; "

@@ -1,0 +1,518 @@
+"""The `cpf` tool (cpf_sim.tools): topic / node verbs against spawned nodes on a private ROS
+domain, bag verbs against a real distributed recording.
+
+Every process a test starts runs in its own session and is interrupted, then killed, at
+teardown — also when the test fails. The verbs that join the graph run in subprocesses (one
+rclpy context per process, as a user runs them); the bag verbs that do not (info, plot and
+play's argument errors) also run in-process through `cpf_sim.tools.cli.main`.
+
+Discovery: the graph verbs are run with `--spin-time 4`, longer than FastDDS's 3 s participant
+re-announcement period, so that a missed first announcement cannot hide a node from a count.
+No assertion is on a wall-clock duration.
+"""
+from __future__ import annotations
+
+import json
+import os
+import queue
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import Counter, defaultdict
+from pathlib import Path
+
+import pytest
+import yaml
+
+from cpf_sim.bag import bag_info, iter_messages, open_bag
+from cpf_sim.domain import allocate_domain
+from cpf_sim.tools import cli
+
+ROOT = Path(__file__).resolve().parents[1]
+PUBLISHER = str(ROOT / "tests" / "tools_publisher.py")
+CLI = ["-m", "cpf_sim.tools.cli"]
+SPIN = ["--spin-time", "4"]
+GUARD_S = 90          # a guard against a hung process, never an assertion on speed
+TOPIC_LINE = re.compile(r"Topic: (\S+) \| Type: (\S+) \| Count: (\d+) \| "
+                        r"Serialization Format: (\S+)$")
+
+
+# -- process helpers ----------------------------------------------------------------------------
+class Lines:
+    """The stdout lines of a process, read by a thread (so that waiting has a guard)."""
+
+    def __init__(self, proc):
+        self.proc, self.lines, self._q = proc, [], queue.Queue()
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self._q.put(line.rstrip("\n"))
+        self._q.put(None)
+
+    def wait_for(self, pred, guard=GUARD_S):
+        """The first line (from now on) for which pred(line) holds; fails on EOF / guard."""
+        deadline = time.monotonic() + guard
+        while True:
+            try:
+                line = self._q.get(timeout=max(0.01, deadline - time.monotonic()))
+            except queue.Empty:
+                pytest.fail(f"no expected output within {guard} s; got {self.lines[-10:]}")
+            if line is None:
+                err = self.proc.stderr.read() if self.proc.stderr else ""
+                pytest.fail(f"process ended (rc {self.proc.wait()}) before the expected "
+                            f"output; stdout {self.lines[-10:]}, stderr {err[-2000:]}")
+            self.lines.append(line)
+            if pred(line):
+                return line
+
+
+def stop(procs) -> None:
+    """SIGINT every live process (group), then SIGKILL what is left after 5 s."""
+    for p in procs:
+        if p.poll() is None:
+            try:
+                os.killpg(p.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+    for p in procs:
+        try:
+            p.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+
+
+def start_node(args, env, procs):
+    """tools_publisher.py with `args`; returns once it printed READY."""
+    p = subprocess.Popen([sys.executable, PUBLISHER, *args], env=env, text=True,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    procs.append(p)
+    Lines(p).wait_for(lambda line: line == "READY")
+    return p
+
+
+def run_cli(*args, env, guard=GUARD_S):
+    """`cpf ARGS` in a subprocess -> CompletedProcess (text). Killed (with its group) when it
+    outlives the guard."""
+    p = subprocess.Popen([sys.executable, *CLI, *args], env=env, text=True,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        out, err = p.communicate(timeout=guard)
+    except subprocess.TimeoutExpired:
+        stop([p])
+        out, err = p.communicate()
+        pytest.fail(f"cpf {' '.join(args)} hung; stdout {out[-2000:]} stderr {err[-2000:]}")
+    finally:
+        if p.poll() is None:
+            stop([p])
+    return subprocess.CompletedProcess(p.args, p.returncode, out, err)
+
+
+def cli_main(capsys, *args):
+    """cpf_sim.tools.cli.main in-process -> (rc, stdout, stderr)."""
+    capsys.readouterr()
+    rc = cli.main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def yaml_documents(text: str) -> list:
+    """`topic echo` output -> the YAML documents (each terminated by a '---' line)."""
+    assert text.endswith("---\n"), f"echo output must end with '---': {text!r}"
+    return [yaml.safe_load(doc) for doc in text.split("---\n")[:-1]]
+
+
+# -- a graph of spawned nodes (shared by the topic / node tests) --------------------------------
+GRAPH_TOPICS = {
+    "/cpf_test/chatter": "std_msgs/msg/String",
+    "/cpf_test/pose": "geometry_msgs/msg/PoseStamped",
+    "/cpf_test/listened": "std_msgs/msg/Int32",
+}
+
+
+@pytest.fixture(scope="module")
+def graph():
+    """On a private domain: node `talker` publishes /cpf_test/chatter ('hello {n}') and
+    /cpf_test/pose; node `echoer` also publishes /cpf_test/chatter and subscribes to it twice;
+    node `listener` subscribes to /cpf_test/chatter and /cpf_test/listened (no publisher).
+    So /cpf_test/chatter has 2 publishers and 3 subscriptions."""
+    lease = allocate_domain()
+    env = lease.env()
+    procs = []
+    try:
+        start_node(["--node", "talker",
+                    "--pub", "/cpf_test/chatter", "std_msgs/msg/String", "5",
+                    "{data: 'hello {n}'}",
+                    "--pub", "/cpf_test/pose", "geometry_msgs/msg/PoseStamped", "5",
+                    "{header: {frame_id: 'map'}, pose: {position: {x: 1.5, y: -2, z: 0.25}}}"],
+                   env, procs)
+        start_node(["--node", "echoer",
+                    "--pub", "/cpf_test/chatter", "std_msgs/msg/String", "5",
+                    "{data: 'hello {n}'}",
+                    "--sub", "/cpf_test/chatter", "std_msgs/msg/String",
+                    "--sub", "/cpf_test/chatter", "std_msgs/msg/String"], env, procs)
+        start_node(["--node", "listener",
+                    "--sub", "/cpf_test/chatter", "std_msgs/msg/String",
+                    "--sub", "/cpf_test/listened", "std_msgs/msg/Int32"], env, procs)
+        yield env
+    finally:
+        stop(procs)
+        lease.release()
+
+
+def test_topic_list_shows_the_topics_with_types(graph):
+    r = run_cli("topic", "list", "-t", *SPIN, env=graph)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    for topic, type_name in GRAPH_TOPICS.items():
+        assert f"{topic} [{type_name}]" in lines
+    assert lines == sorted(lines)
+    r = run_cli("topic", "list", *SPIN, env=graph)
+    names = r.stdout.splitlines()
+    assert set(GRAPH_TOPICS) <= set(names) and not any("[" in n for n in names)
+    r = run_cli("topic", "list", "-c", *SPIN, env=graph)
+    assert int(r.stdout) == len(names)
+    r = run_cli("topic", "list", "-v", *SPIN, env=graph)
+    assert " * /cpf_test/chatter [std_msgs/msg/String] 2 publishers" in r.stdout
+    published, subscribed = r.stdout.split("Subscribed topics:")
+    assert " * /cpf_test/chatter [std_msgs/msg/String] 3 subscribers" in subscribed
+    assert "/cpf_test/listened" in subscribed and "/cpf_test/listened" not in published
+
+
+def test_topic_echo_once_prints_the_published_values(graph):
+    r = run_cli("topic", "echo", "/cpf_test/chatter", "--once", env=graph)
+    assert r.returncode == 0, r.stderr
+    docs = yaml_documents(r.stdout)
+    assert len(docs) == 1
+    assert re.fullmatch(r"hello \d+", docs[0]["data"]), docs
+
+    r = run_cli("topic", "echo", "/cpf_test/pose", "--once", env=graph)
+    (doc,) = yaml_documents(r.stdout)
+    assert doc["header"]["frame_id"] == "map"
+    assert doc["pose"]["position"] == {"x": 1.5, "y": -2.0, "z": 0.25}
+    assert doc["pose"]["orientation"] == {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+
+    r = run_cli("topic", "echo", "/cpf_test/pose", "--once", "--field", "pose.position",
+                env=graph)
+    assert yaml_documents(r.stdout) == [{"x": 1.5, "y": -2.0, "z": 0.25}]
+    r = run_cli("topic", "echo", "/cpf_test/pose", "--once", "--csv", env=graph)
+    assert r.stdout.strip().split(",") == ["0", "0", "map", "1.5", "-2.0", "0.25",
+                                           "0.0", "0.0", "0.0", "1.0"]
+    r = run_cli("topic", "echo", "/cpf_test/chatter", "--once",
+                "--filter", "m.data.endswith('7')", env=graph)
+    (doc,) = yaml_documents(r.stdout)
+    assert doc["data"].endswith("7")
+
+
+def test_topic_echo_errors_are_clear(graph):
+    r = run_cli("topic", "echo", "/cpf_test/nothing", "--timeout", "1", env=graph)
+    assert r.returncode == 1
+    assert "Could not determine the type for the passed topic '/cpf_test/nothing'" in r.stderr
+    r = run_cli("topic", "echo", "/cpf_test/chatter", "no_such_pkg/msg/Thing", env=graph)
+    assert r.returncode == 1 and "no_such_pkg/msg/Thing" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_topic_info_counts_publishers_and_subscribers(graph):
+    r = run_cli("topic", "info", "/cpf_test/chatter", *SPIN, env=graph)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines() == ["Type: std_msgs/msg/String", "Publisher count: 2",
+                                     "Subscription count: 3"]
+    r = run_cli("topic", "info", "/cpf_test/listened", *SPIN, env=graph)
+    assert r.stdout.splitlines() == ["Type: std_msgs/msg/Int32", "Publisher count: 0",
+                                     "Subscription count: 1"]
+    r = run_cli("topic", "info", "/cpf_test/chatter", "-v", *SPIN, env=graph)
+    assert r.stdout.count("Endpoint type: PUBLISHER") == 2
+    assert r.stdout.count("Endpoint type: SUBSCRIPTION") == 3
+    nodes = Counter(re.findall(r"^Node name: (\S+)$", r.stdout, re.M))
+    assert nodes == {"talker": 1, "echoer": 3, "listener": 1}
+    r = run_cli("topic", "info", "/cpf_test/nothing", env=graph)
+    assert r.returncode == 1 and "Unknown topic '/cpf_test/nothing'" in r.stderr
+
+
+def test_topic_bw_reports_the_serialized_size(graph):
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.serialization import serialize_message
+
+    p = subprocess.Popen([sys.executable, *CLI, "topic", "bw", "/cpf_test/pose"], env=graph,
+                         text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         start_new_session=True)
+    try:
+        lines = Lines(p)
+        lines.wait_for(lambda line: line == "Subscribed to [/cpf_test/pose]")
+        report = lines.wait_for(lambda line: "Message size mean:" in line)
+    finally:
+        stop([p])
+    msg = PoseStamped()
+    msg.header.frame_id = "map"
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = 1.5, -2.0, 0.25
+    n = len(serialize_message(msg))
+    assert report.strip() == f"Message size mean: {n:.2f} B min: {n:.2f} B max: {n:.2f} B"
+    assert p.returncode == 2 and "Traceback" not in p.stderr.read()
+
+
+def test_node_list(graph):
+    r = run_cli("node", "list", *SPIN, env=graph)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines() == ["/echoer", "/listener", "/talker"]
+    r = run_cli("node", "list", "-c", *SPIN, env=graph)
+    assert r.stdout.strip() == "3"
+    r = run_cli("node", "list", "-a", *SPIN, env=graph)
+    hidden = [n for n in r.stdout.splitlines() if n.startswith("/_cpf_cli_")]
+    assert len(hidden) == 1 and len(r.stdout.splitlines()) == 4
+
+
+def test_topic_hz_reports_the_sim_time_rate(spawn, ros_domain):
+    """The publisher drives /clock at 4x wall time and publishes /cpf_test/tick at 20 Hz of
+    *sim* time (80 Hz of wall time): hz must report 20."""
+    p = spawn([PUBLISHER, "--node", "ticker", "--pub", "/cpf_test/tick", "std_msgs/msg/Int32",
+               "20", "--clock-factor", "4", "--clock-step", "0.01"], text=True)
+    Lines(p).wait_for(lambda line: line == "READY")
+    hz = spawn(["-m", "cpf_sim.tools.cli", "topic", "hz", "/cpf_test/tick", "-w", "60", *SPIN],
+               text=True)
+    lines = Lines(hz)
+    rates = []
+    while True:
+        rate = lines.wait_for(lambda line: line.startswith("average rate:"))
+        stats = lines.wait_for(lambda line: "window:" in line)
+        rates.append(float(rate.split(":")[1]))
+        if int(stats.rsplit("window:", 1)[1]) >= 60:
+            break
+    assert abs(rates[-1] - 20.0) < 1.0, lines.lines
+    assert re.fullmatch(r"\tmin: \d+\.\d{3}s max: \d+\.\d{3}s std dev: \d+\.\d{5}s "
+                        r"window: 60", stats), stats
+    os.killpg(hz.pid, signal.SIGINT)
+    assert hz.wait(timeout=GUARD_S) == 2          # Ctrl-C: exit status 2, no traceback
+    err = hz.stderr.read()
+    assert "Traceback" not in err and "use_sim_time is on" in err
+
+
+# -- a real recording ---------------------------------------------------------------------------
+def _sweep(marker: str) -> None:
+    """Kill every process whose command line mentions `marker` (the run folder)."""
+    out = subprocess.run(["pgrep", "-f", marker], capture_output=True, text=True).stdout
+    for pid in out.split():
+        if int(pid) != os.getpid():
+            try:
+                os.kill(int(pid), signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+@pytest.fixture(scope="module")
+def run_folder(tmp_path_factory):
+    """One short distributed run (t-final 10 s) of the paper's scenario."""
+    out = tmp_path_factory.mktemp("tools") / "run"
+    p = subprocess.Popen([sys.executable, "-m", "cpf_sim.run", "scenarios/paper_auv3.yaml",
+                          "--mode", "distributed", "--t-final", "10", "--out", str(out)],
+                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)
+    try:
+        _, err = p.communicate(timeout=300)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGINT)
+        p.communicate(timeout=30)
+        pytest.fail("the distributed run did not finish")
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+        _sweep(str(out))
+    assert p.returncode == 0, err[-3000:]
+    assert (out / "recording" / "metadata.yaml").is_file() and (out / "summary.json").is_file()
+    return out
+
+
+def parse_bag_info(text: str) -> dict:
+    fields, topics = {}, {}
+    for line in text.splitlines():
+        m = TOPIC_LINE.search(line)
+        if m:
+            topics[m.group(1)] = (m.group(2), int(m.group(3)), m.group(4))
+        elif ":" in line and not line.startswith(" "):
+            key, value = line.split(":", 1)
+            fields[key] = value.strip()
+    fields["topics"] = topics
+    return fields
+
+
+def test_bag_info_lists_every_topic_with_the_right_counts(run_folder, capsys):
+    from rosbags.rosbag2 import Reader
+
+    rc, out, err = cli_main(capsys, "bag", "info", run_folder)
+    assert rc == 0, err
+    info = parse_bag_info(out)
+    assert out.startswith("\nFiles:             recording_0.mcap\n")
+    assert info["Storage id"] == "mcap" and info["ROS Distro"] == "jazzy"
+    assert "truncated" not in out
+
+    # independently: rosbags reads metadata.yaml and the MCAP file
+    counts, types, stamps = Counter(), {}, []
+    with Reader(run_folder / "recording") as reader:
+        for conn in reader.connections:
+            types[conn.topic] = conn.msgtype
+        for conn, t, _raw in reader.messages():
+            counts[conn.topic] += 1
+            stamps.append(t)
+        assert {c.topic: c.msgcount for c in reader.connections} == dict(counts)
+    assert info["topics"] == {t: (types[t], counts[t], "cdr") for t in types}
+    assert int(info["Messages"]) == sum(counts.values())
+    start, end = min(stamps), max(stamps)
+    assert info["Duration"] == f"{(end - start) // 10**9}.{(end - start) % 10**9:09d}s"
+    assert info["Start"].endswith(f"({start // 10**9}.{start % 10**9:09d})")
+    assert info["End"].endswith(f"({end // 10**9}.{end % 10**9:09d})")
+
+    # and the run: one status / step per step, every vehicle's topics, the scenario once
+    summary = json.loads((run_folder / "summary.json").read_text())
+    steps = summary["steps"]
+    assert counts["/cpf/step"] == steps and counts["/cpf/scenario"] == 1
+    for name in summary["vehicles"]:
+        assert counts[f"/{name}/status"] == steps
+        assert counts[f"/{name}/packets"] == summary["vehicles"][name]["tx"]
+    assert "/clock" in counts and "/cpf/control" in counts
+
+    # the run folder, the recording folder and the .mcap give the same information
+    for path in (run_folder / "recording", run_folder / "recording" / "recording_0.mcap"):
+        rc, other, _ = cli_main(capsys, "bag", "info", path)
+        assert rc == 0
+        assert parse_bag_info(other)["topics"] == info["topics"]
+        assert parse_bag_info(other)["Messages"] == info["Messages"]
+
+    rc, names, _ = cli_main(capsys, "bag", "info", run_folder, "--topic-name")
+    assert names.split() == sorted(counts)
+
+
+def test_bag_errors_are_clear(run_folder, tmp_path, capsys):
+    rc, _, err = cli_main(capsys, "bag", "info", tmp_path)
+    assert rc == 1 and err.strip() == f"not a recording: {tmp_path} (no metadata.yaml or .mcap)"
+    (tmp_path / "notes.txt").write_text("hello")
+    rc, _, err = cli_main(capsys, "bag", "plot", tmp_path / "notes.txt")
+    assert rc == 1 and "not a recording" in err
+    rc, _, err = cli_main(capsys, "bag", "play", run_folder, "--topics", "/auv1/status",
+                          "/nope")
+    assert rc == 1 and "unknown topic in --topics: /nope" in err and "/auv1/status," in err
+    rc, _, err = cli_main(capsys, "bag", "play", run_folder, "--topics", "/clock", "--clock")
+    assert rc == 1 and "--clock publishes /clock itself" in err
+
+    # a recording cut in the middle (a killed recorder): info says what could be read,
+    # plot refuses and says why
+    cut = tmp_path / "cut"
+    shutil.copytree(run_folder / "recording", cut)
+    mcap = cut / "recording_0.mcap"
+    total = int(yaml.safe_load((cut / "metadata.yaml").read_text())
+                ["rosbag2_bagfile_information"]["message_count"])
+    with open(mcap, "r+b") as f:
+        f.truncate(mcap.stat().st_size // 2)
+    rc, out, err = cli_main(capsys, "bag", "info", cut)
+    assert rc == 0, err
+    note = out.rstrip("\n").splitlines()[-1]
+    m = re.match(r"truncated recording: read (\d+) messages up to .*; (\d+) messages are "
+                 r"listed in metadata.yaml$", note)
+    assert m, note
+    read = int(m.group(1))
+    assert 0 < read < total and int(m.group(2)) == total
+    assert int(parse_bag_info(out)["Messages"]) == read
+    rc, _, err = cli_main(capsys, "bag", "plot", cut, "--out", tmp_path / "replot")
+    assert rc == 1 and "cannot rebuild the run" in err and f"read {read} messages" in err
+
+
+def test_bag_plot_reproduces_the_runs_summary(run_folder, tmp_path, capsys):
+    from cpf_sim.tools.bagverbs import default_plot_dir
+
+    original = (run_folder / "summary.json").read_bytes()
+    rc, out, err = cli_main(capsys, "bag", "plot", run_folder / "recording", "--out",
+                            tmp_path / "replot")
+    assert rc == 0, err
+    assert json.loads((tmp_path / "replot" / "summary.json").read_text()) == \
+        json.loads(original)
+    assert (tmp_path / "replot" / "summary.json").read_bytes() == original
+    for name in ("series.npz", "fig_trajectories.png", "fig_errors.png",
+                 "fig_transmissions.png"):
+        assert (tmp_path / "replot" / name).is_file()
+
+    # default: <run>/replot, never the run's own files; then replot-2
+    rc, out, err = cli_main(capsys, "bag", "plot", run_folder / "recording" /
+                            "recording_0.mcap")
+    assert rc == 0, err
+    assert json.loads((run_folder / "replot" / "summary.json").read_text()) == \
+        json.loads(original)
+    assert (run_folder / "summary.json").read_bytes() == original
+    assert out.startswith(f"Wrote {run_folder / 'replot'}: ")
+    assert default_plot_dir(open_bag(run_folder)) == run_folder / "replot-2"
+
+
+def read_dump(path: Path, skip: int = 0) -> dict[str, list[dict]]:
+    """The listener's dump (after its first `skip` lines), per topic."""
+    out = defaultdict(list)
+    if path.exists():
+        for line in path.read_text().splitlines()[skip:]:
+            rec = json.loads(line)
+            out[rec["topic"]].append(rec)
+    return out
+
+
+def wait_for_dump(path: Path, expected: dict[str, int], skip: int = 0
+                  ) -> dict[str, list[dict]]:
+    """The dump once it holds `expected` messages per topic (guarded)."""
+    deadline = time.monotonic() + GUARD_S
+    while True:
+        got = read_dump(path, skip)
+        if all(len(got[t]) >= n for t, n in expected.items()) or time.monotonic() > deadline:
+            return got
+        time.sleep(0.2)
+
+
+def test_bag_play_delivers_every_recorded_message_in_order(run_folder, spawn, ros_domain,
+                                                           tmp_path):
+    topics = ["/auv1/status", "/cpf/step", "/cpf/scenario"]
+    recorded = defaultdict(list)
+    for topic, _type, t, data in iter_messages(run_folder, topics):
+        recorded[topic].append((t, data.hex()))
+    info = bag_info(run_folder)
+    types = {t.name: t.type for t in info.topics}
+    dump = tmp_path / "dump.jsonl"
+    sub = spawn([PUBLISHER, "--node", "playback_listener", "--use-sim-time", "--dump",
+                 str(dump), *[a for t in topics + ["/clock"] for a in
+                              ("--sub", t, types.get(t, "rosgraph_msgs/msg/Clock"))]],
+                text=True)
+    Lines(sub).wait_for(lambda line: line == "READY")
+
+    r = run_cli("bag", "play", str(run_folder / "recording"), "--topics", *topics,
+                "--clock", "--rate", "2", *SPIN, env=ros_domain.env())
+    assert r.returncode == 0, r.stderr
+    n = sum(len(v) for v in recorded.values())
+    assert f"Playing {run_folder / 'recording'}: {n} messages on 3 topics" in r.stdout
+    assert f"Published {n} messages" in r.stdout
+    got = wait_for_dump(dump, {t: len(v) for t, v in recorded.items()})
+    for topic in topics:
+        assert [rec["data"] for rec in got[topic]] == [d for _, d in recorded[topic]], topic
+    assert set(got) == set(topics) | {"/clock"}
+
+    # /clock: the recording's log time, from its start to its end, never going back; the
+    # listener (use_sim_time) runs on it
+    from rclpy.serialization import deserialize_message
+    from rosgraph_msgs.msg import Clock
+
+    clocks = [deserialize_message(bytes.fromhex(rec["data"]), Clock).clock
+              for rec in got["/clock"]]
+    ns = [c.sec * 10**9 + c.nanosec for c in clocks]
+    assert len(ns) >= 2 and ns == sorted(ns)
+    assert ns[0] == info.start_ns and ns[-1] == info.end_ns
+    for topic in topics:
+        assert info.start_ns <= got[topic][-1]["now_ns"] <= info.end_ns
+
+    # --start-offset: only what was logged from that point on (and no /clock without --clock)
+    skip = len(dump.read_text().splitlines())
+    offset_ns = 500_000_000
+    r = run_cli("bag", "play", str(run_folder), "--topics", "/cpf/step", "--start-offset",
+                "0.5", "--rate", "4", *SPIN, env=ros_domain.env())
+    assert r.returncode == 0, r.stderr
+    expected = [d for t, d in recorded["/cpf/step"] if t >= info.start_ns + offset_ns]
+    assert 0 < len(expected) < len(recorded["/cpf/step"])
+    got = wait_for_dump(dump, {"/cpf/step": len(expected)}, skip)
+    assert [rec["data"] for rec in got["/cpf/step"]] == expected
+    assert set(got) == {"/cpf/step"}
