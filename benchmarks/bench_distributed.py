@@ -17,7 +17,7 @@ from pathlib import Path
 
 import yaml
 
-from cpf_sim.distributed import Launch, node_args
+from cpf_sim.distributed import Launch, node_args, run_distributed
 from cpf_sim.domain import allocate_domain
 from cpf_sim.run import main as run_main
 from cpf_sim.runner import run_inprocess
@@ -84,6 +84,14 @@ def main():
         report("distributed lockstep (recorded)", summary["wall_s"])
         print(f"  (whole command incl. start-up, recording analysis and plots: "
               f"{time.perf_counter() - start:.1f} s)")
+        # the same without the recorder: what recording every message costs
+        bare = Path(tmp) / "unrecorded"
+        bare.mkdir()
+        (bare / "scenario.yaml").write_text(yaml.safe_dump(scenario.data, sort_keys=False))
+        last = {}
+        run_distributed(scenario, bare, lambda k, wall, tx: last.update(wall=wall),
+                        record=False, log=open(os.devnull, "w"))
+        report("distributed lockstep, no recorder", last["wall"])
 
 
 if __name__ == "__main__":

@@ -215,7 +215,8 @@ def test_message_definitions():
     assert list(RunControl.get_fields_and_field_types().items()) == [
         ("state", "uint8"), ("last_step", "int64"), ("reason", "string")]
     assert list(RelayStats.get_fields_and_field_types()) == [
-        "header", "step", "received", "delivered", "lost", "rejected", "in_flight"]
+        "header", "step", "received", "delivered", "lost", "rejected", "in_flight",
+        "waiting_for"]
     fields = VehicleStatusMsg.get_fields_and_field_types()
     assert list(fields) == [
         "header", "step", "vehicle", "name", "gamma", "gamma_dot", "v_tilde", "omega_bar",

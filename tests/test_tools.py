@@ -516,3 +516,31 @@ def test_bag_play_delivers_every_recorded_message_in_order(run_folder, spawn, ro
     got = wait_for_dump(dump, {"/cpf/step": len(expected)}, skip)
     assert [rec["data"] for rec in got["/cpf/step"]] == expected
     assert set(got) == {"/cpf/step"}
+
+
+def test_bag_play_offers_the_recorded_qos(run_folder, capsys):
+    """rosbag2's rule: the recorded profile when all publishers offered the same one
+    (reliable / transient local where recorded), else reliable + volatile, with a warning."""
+    from rclpy.duration import Duration
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+
+    from cpf_sim.tools.bagverbs import qos_for_playback
+
+    info = bag_info(run_folder)
+    latched = qos_for_playback("/cpf/scenario", info.topic("/cpf/scenario").offered_qos_profiles)
+    assert latched.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert latched.reliability == ReliabilityPolicy.RELIABLE
+    assert latched.history == HistoryPolicy.KEEP_LAST and latched.depth > 0
+    step = qos_for_playback("/cpf/step", info.topic("/cpf/step").offered_qos_profiles)
+    assert step.durability == DurabilityPolicy.VOLATILE
+    assert step.reliability == ReliabilityPolicy.RELIABLE
+    rosout = info.topic("/rosout").offered_qos_profiles
+    assert qos_for_playback("/rosout", rosout).lifespan == Duration(seconds=10)
+
+    best_effort = dict(rosout[0], reliability="best_effort", durability="volatile")
+    assert qos_for_playback("/x", [best_effort]).reliability == ReliabilityPolicy.BEST_EFFORT
+    capsys.readouterr()
+    mixed = qos_for_playback("/x", [best_effort, rosout[0]])
+    assert (mixed.reliability, mixed.durability) == (ReliabilityPolicy.RELIABLE,
+                                                     DurabilityPolicy.VOLATILE)
+    assert "different QoS profiles" in capsys.readouterr().err

@@ -2,16 +2,19 @@
 
 Protocol (all topics RELIABLE + KEEP_ALL, so no step is lost, merged or reordered):
  1. every participant (the vehicles, the relay, the recorder) announces Ack{-1} when its
-    publishers and subscriptions are matched; then the clock publishes /clock = 0 and Step 0;
- 2. vehicles compute step k (after their Delivery for k is in) and Ack{k, sent};
- 3. the relay, holding all vehicle acks of k and their packets, publishes the Deliveries for
-    k+1 and Ack{k, deliveries per vehicle};
- 4. holding every ack of k, the clock publishes /clock = t_(k+1) and Step{k+1, inbox counts}.
+    publishers and subscriptions are matched; once all have, and the Step writer has matched
+    every reader, the clock publishes /clock = 0 and Step 0;
+ 2. vehicles compute step k (after their Delivery for k is in), publish their packets of k
+    and then VehicleStatus k, which acknowledges step k and announces how many packets;
+ 3. the relay, holding every status k and the packets announced, publishes the Deliveries
+    for k+1 and Ack{k, sent, deliveries per vehicle};
+ 4. on the relay's Ack k the clock publishes /clock = t_(k+1) and Step{k+1, inbox counts}.
 The clock advances only on acks (never on timers), so lockstep mode is deterministic and as
 fast as the slowest participant; real-time mode additionally holds each step until wall time
-reaches t / rate. After the last step, or when a participant has not answered within
-`timeout` seconds (it died or hangs; the error names it), the clock publishes RunControl DONE
-or ABORTED (latched) and exits; every other node stops on it.
+reaches t / rate. After the last step, or when no ack came within `timeout` seconds, the
+clock publishes RunControl DONE or ABORTED (latched) and exits; every other node stops on it.
+The abort names the culprit: the vehicles the relay reported waiting for (RelayStats
+.waiting_for), else the relay.
 
     python -m cpf_sim.clock_node --ros-args -p scenario_file:=run/scenario.yaml \
         [-p mode:=lockstep|realtime] [-p rate:=1.0] [-p timeout:=10.0] [-p recorder:=true]
@@ -28,7 +31,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from cpf_coordination.config import ConfigError
-from cpf_msgs.msg import Ack, RunControl, Step
+from cpf_msgs.msg import Ack, RelayStats, RunControl, Step
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import time_msg
 from cpf_vehicle.node import load_run_scenario
@@ -57,8 +60,10 @@ class ClockNode(LeanNode):
         self.dt, self.last_step = scenario.dt, scenario.n_steps - 1
         override = [p for p in self.get_parameter("participants").value if p]
         self.vehicles = override or scenario.names
-        self.stepping = self.vehicles + ([] if override else [topics.RELAY])
-        self.waiting_for = set(self.stepping)
+        # who acks steps: the relay (for the vehicles), or each barrier participant
+        self.stepping = override or [topics.RELAY]
+        self.relay_waiting: tuple[int, list[str]] = (-1, [])   # last RelayStats waiting report
+        self.waiting_for = set(self.vehicles) | set(self.stepping)
         if self.get_parameter("recorder").value:
             self.waiting_for.add(topics.RECORDER)
         self.ready: set[str] = set()
@@ -77,6 +82,7 @@ class ClockNode(LeanNode):
         self.control_pub = self.create_publisher(RunControl, topics.CONTROL, latched)
         self.scenario_pub = self.create_publisher(String, topics.SCENARIO, latched)
         self.create_subscription(Ack, topics.ACK, self.on_ack, lockstep)
+        self.create_subscription(RelayStats, topics.RELAY_STATS, self.on_relay_stats, lockstep)
         text = Path(self.get_parameter("scenario_file").value).read_text()
         self.scenario_pub.publish(String(data=text))
         self.control_pub.publish(RunControl(state=RunControl.RUNNING, last_step=self.last_step))
@@ -95,7 +101,7 @@ class ClockNode(LeanNode):
         acks = self.acks.get(self.step, {})
         if len(acks) == len(self.stepping):
             del self.acks[self.step]
-            self.sent_total += sum(acks[v].sent for v in self.vehicles)
+            self.sent_total += sum(a.sent for a in acks.values())
             if self.step == self.last_step:
                 self.finish(RunControl.DONE, f"completed {self.last_step + 1} steps")
                 return
@@ -147,12 +153,17 @@ class ClockNode(LeanNode):
                         + ", ".join(missing))
         elif self.step >= 0 and now - self.last_progress > self.timeout:
             acked = set(self.acks.get(self.step, {}))
-            # the relay acks only after every vehicle: name it only when no vehicle is missing
-            missing = sorted(set(self.vehicles) - acked) or sorted(set(self.stepping) - acked)
+            step, waiting = self.relay_waiting
+            # the relay acks for the vehicles: name those it waits for, else the relay itself
+            missing = (sorted(waiting) if step == self.step and waiting
+                       else sorted(set(self.stepping) - acked))
             self.finish(RunControl.ABORTED,
                         f"no ack for step {self.step} (t = {self.step * self.dt:g} s) from "
                         f"{', '.join(missing)} within {self.timeout:g} s: the participant "
                         "died or hangs")
+
+    def on_relay_stats(self, msg: RelayStats):
+        self.relay_waiting = (msg.step + 1, list(msg.waiting_for))
 
     def finish(self, state: int, reason: str):
         self.result = RunControl(state=state, last_step=self.step, reason=reason)

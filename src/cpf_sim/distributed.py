@@ -84,11 +84,14 @@ def node_args(module: str, scenario_file: Path, base_dir: Path, *extra: str) -> 
 
 
 def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str = "lockstep",
-                    rate: float = 1.0, timeout: float = 10.0, log=sys.stderr) -> Path:
+                    rate: float = 1.0, timeout: float = 10.0, log=sys.stderr,
+                    record: bool = True) -> Path | None:
     """Run the scenario as separate ROS 2 processes; returns the recording's directory.
 
     `out/scenario.yaml` must hold the resolved scenario (run.py writes it). Raises RunFailed
-    with the clock's or the failing node's message when the run does not complete."""
+    with the clock's or the failing node's message when the run does not complete.
+    `record=False` (benchmarks only: a run is analysed from its recording) runs without the
+    recorder and returns None."""
     scenario_file = (out / "scenario.yaml").resolve()
     base_dir = Path(scenario.file).resolve().parent
     recording = out / "recording"
@@ -100,23 +103,28 @@ def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str =
     print(f"[cpf] ROS_DOMAIN_ID={lease.domain_id} (attach with: scripts/cpf topic list "
           f"--domain-id {lease.domain_id})", file=log, flush=True)
     launch = Launch()
+    recorder_flag = ("-p", f"recorder:={str(record).lower()}")
     try:
-        launch.start("recorder", node_args("cpf_sim.recorder_node", scenario_file, base_dir,
-                                           "-p", f"output:={recording}"), env, log_dir)
-        launch.start("relay", node_args("cpf_sim.relay_node", scenario_file, base_dir),
-                     env, log_dir)
+        if record:
+            launch.start("recorder", node_args("cpf_sim.recorder_node", scenario_file,
+                                               base_dir, "-p", f"output:={recording}"),
+                         env, log_dir)
+        launch.start("relay", node_args("cpf_sim.relay_node", scenario_file, base_dir,
+                                        *recorder_flag), env, log_dir)
         for name in scenario.names:
             launch.start(name, node_args("cpf_vehicle.node", scenario_file, base_dir,
-                                         "-r", f"__ns:=/{name}", "-p", f"vehicle:={name}"),
-                         env, log_dir)
+                                         "-r", f"__ns:=/{name}", "-p", f"vehicle:={name}",
+                                         *recorder_flag), env, log_dir)
         clock = launch.start("clock", node_args(
             "cpf_sim.clock_node", scenario_file, base_dir, "-p", f"mode:={mode}",
-            "-p", f"rate:={float(rate)}", "-p", f"timeout:={float(timeout)}"),
+            "-p", f"rate:={float(rate)}", "-p", f"timeout:={float(timeout)}", *recorder_flag),
             env, log_dir, stdout=subprocess.PIPE)
         _follow_clock(clock, launch, progress)
         code = clock.popen.wait()
         if code != 0:
             raise RunFailed(clock.tail(5) or f"the clock exited with status {code}")
+        if not record:
+            return None
         # the recorder drains what is still in flight and exits on RunControl DONE
         recorder = next(p for p in launch.procs if p.name == "recorder")
         try:

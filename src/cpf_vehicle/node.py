@@ -2,9 +2,10 @@
 
 It only moves data: the vehicle's mathematics is `VehicleRuntime.step` (the same call the
 in-process runner makes). Lockstep: on Step k it waits until the relay's Delivery for step k
-holds the announced number of packets, runs the step, publishes its packets (tagged k), its
-status and odometry, then Ack{k, sent}. Packets are published only on trigger events (DATA)
-and as echoes (ECHO).
+holds the announced number of packets, runs the step, publishes its packets (tagged k), then
+its status k, which is its acknowledgement of step k to the relay (its cumulative tx + echoes
+announce the packets), and odometry. Packets are published only on trigger events (DATA) and
+as echoes (ECHO).
 
     python -m cpf_vehicle.node --ros-args -r __ns:=/auv1 -p vehicle:=auv1 \
         -p scenario_file:=run/scenario.yaml [-p base_dir:=scenarios] [-p recorder:=true]
@@ -73,11 +74,11 @@ class VehicleNode(LeanNode):
         self.path_pub.publish(self.desired_path(scenario))
         recorder = 1 if self.get_parameter("recorder").value else 0
         # writers must know their readers before the first step, or reliable delivery of the
-        # first messages is not guaranteed: relay + recorder read packets; clock, relay and
-        # recorder read acks
+        # first messages is not guaranteed: relay + recorder read packets and statuses; clock
+        # and recorder read the ready Ack
         self.needed = [(self.packets_pub.get_subscription_count, 1 + recorder),
-                       (self.status_pub.get_subscription_count, recorder),
-                       (self.ack_pub.get_subscription_count, 2 + recorder),
+                       (self.status_pub.get_subscription_count, 1 + recorder),
+                       (self.ack_pub.get_subscription_count, 1 + recorder),
                        (self.step_sub.get_publisher_count, 1),
                        (self.inbox_sub.get_publisher_count, 1)]
         self.ready_timer = self.create_timer(0.05, self.announce_ready)
@@ -124,10 +125,9 @@ class VehicleNode(LeanNode):
         sent, status = self.runtime.step(step.step, packets)
         for p in sent:
             self.packets_pub.publish(packet_to_msg(p, step.step))
-        self.status_pub.publish(status_to_msg(status, self.name))
+        self.status_pub.publish(status_to_msg(status, self.name))     # step k is done
         if step.step % self.odom_every == 0:
             self.odom_pub.publish(odometry_from_status(status, self.name))
-        self.ack_pub.publish(Ack(step=step.step, participant=self.name, sent=len(sent)))
 
     def on_control(self, msg: RunControl):
         if msg.state in (RunControl.DONE, RunControl.ABORTED):

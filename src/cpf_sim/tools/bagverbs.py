@@ -34,7 +34,6 @@ folder, the recording folder or the .mcap file itself.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import builtins
-import sys
 import time
 
 from . import FIND_TIME, GraphNode, VerbError, add_graph_arguments, warn

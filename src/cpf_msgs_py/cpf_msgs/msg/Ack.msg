@@ -1,7 +1,9 @@
-# Lockstep: participant -> clock. Step k is done for this participant.
+# Lockstep: participant -> clock. step -1: the participant is ready (vehicles, relay,
+# recorder). step k >= 0: the relay closed step k (every vehicle's status k and the packets
+# it announces are in; the Deliveries for k+1 are published).
 
 int64 step               # step index k acknowledged; -1 = "ready" (joined, before step 0)
 string participant       # participant name (vehicle name or relay)
-uint32 sent              # vehicle: packets it published at this step
+uint32 sent              # relay: packets the vehicles published at step k (all kinds)
 string[] vehicles        # relay: vehicle names, the order of deliveries
 uint32[] deliveries      # relay: packets it published for step k+1, per vehicle
