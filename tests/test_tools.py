@@ -507,12 +507,13 @@ def test_bag_play_delivers_every_recorded_message_in_order(run_folder, spawn, ro
 
     # --start-offset: only what was logged from that point on (and no /clock without --clock)
     skip = len(dump.read_text().splitlines())
-    offset_ns = 500_000_000
+    steps = recorded["/cpf/step"]
+    offset_ns = steps[len(steps) // 2][0] - info.start_ns      # half-way through the steps
     r = run_cli("bag", "play", str(run_folder), "--topics", "/cpf/step", "--start-offset",
-                "0.5", "--rate", "4", *SPIN, env=ros_domain.env())
+                f"{offset_ns / 1e9:.9f}", "--rate", "4", *SPIN, env=ros_domain.env())
     assert r.returncode == 0, r.stderr
-    expected = [d for t, d in recorded["/cpf/step"] if t >= info.start_ns + offset_ns]
-    assert 0 < len(expected) < len(recorded["/cpf/step"])
+    expected = [d for t, d in steps if t >= info.start_ns + offset_ns]
+    assert 0 < len(expected) < len(steps)
     got = wait_for_dump(dump, {"/cpf/step": len(expected)}, skip)
     assert [rec["data"] for rec in got["/cpf/step"]] == expected
     assert set(got) == {"/cpf/step"}

@@ -23,16 +23,18 @@ import sys
 import time
 
 __all__ = ["VerbError", "add_graph_arguments", "GraphNode", "warn", "DEFAULT_SPIN_TIME",
-           "FIND_TIME"]
+           "QUIET_TIME", "FIND_TIME"]
 
-#: seconds a verb spins for discovery before it answers (ros2cli's DirectNode: 0.5 s; cpf
-#: verbs that look for one topic stop as soon as it appears)
+#: seconds a verb spins for discovery at least (ros2cli's DirectNode: 0.5 s); verbs that look
+#: for one topic (echo, hz, bw) stop as soon as it appears
 DEFAULT_SPIN_TIME = 1.0
-#: how long a verb waits for something to appear when the discovery spin saw nothing (`topic
-#: info`/`echo` of one topic; list verbs when the graph looked empty): FastDDS re-announces
-#: a participant every 3 s, so one missed first announcement (it happens, on a loaded host)
-#: hides a node for up to 3 s
-FIND_TIME = 4.0
+#: after the spin time, verbs that answer with the graph (list, info, node list) keep spinning
+#: until it has not changed for QUIET_TIME s, and until something is found, for at most
+#: FIND_TIME s in all. Discovery without a daemon is slow on a loaded host: against a live run
+#: on 2 busy cores, the 6 nodes of a run appear over 0.1 .. 3 s, up to ~1 s apart (FastDDS
+#: re-announces a participant every 3 s, so one missed announcement costs up to 3 s).
+QUIET_TIME = 1.5
+FIND_TIME = 5.0
 HIDDEN_NODE_PREFIX = "_cpf_cli"
 
 
@@ -77,7 +79,9 @@ def add_graph_arguments(parser) -> None:
         help="ROS_DOMAIN_ID to join (default: the ROS_DOMAIN_ID environment variable, else 0)")
     parser.add_argument(
         "--spin-time", type=_non_negative_float, metavar="S", default=DEFAULT_SPIN_TIME,
-        help=f"spin time to wait for discovery, in seconds (default: {DEFAULT_SPIN_TIME})")
+        help=f"spin time to wait for discovery, in seconds (default: {DEFAULT_SPIN_TIME}); "
+             f"verbs that print the graph then wait until it has been unchanged for "
+             f"{QUIET_TIME:g} s (at most {FIND_TIME:g} s in all)")
 
 
 class GraphNode:
@@ -147,13 +151,38 @@ class GraphNode:
         own = self.node.get_name()
         return any(name != own for name, _ in self.node.get_node_names_and_namespaces())
 
+    def graph_signature(self):
+        """Everything the list verbs print: nodes, topics with types and endpoint counts."""
+        n = self.node
+        topics = sorted((name, tuple(types)) for name, types in n.get_topic_names_and_types())
+        return (tuple(sorted(n.get_node_names_and_namespaces())), tuple(topics),
+                tuple((name, n.count_publishers(name), n.count_subscribers(name))
+                      for name, _ in topics))
+
+    def settle(self, signature=None, ready=None, step: float = 0.05) -> bool:
+        """Spin for discovery: at least the spin time; then until `signature()` (default: the
+        whole graph) has not changed for QUIET_TIME s and `ready()` (default: some other node
+        is seen) holds — for at most max(spin time, FIND_TIME) s in all. Returns `ready()`."""
+        signature = signature or self.graph_signature
+        ready = ready or self.sees_others
+        started = time.monotonic()
+        limit = max(self.spin_time, FIND_TIME)
+        last, changed = signature(), started
+        while self.ok():
+            now = time.monotonic()
+            elapsed = now - started
+            if elapsed >= self.spin_time and (
+                    elapsed >= limit or (now - changed >= QUIET_TIME and ready())):
+                break
+            self.executor.spin_once(timeout_sec=step)
+            current = signature()
+            if current != last:
+                last, changed = current, time.monotonic()
+        return bool(ready())
+
     def discover(self) -> None:
-        """ros2cli's DirectNode: spin the whole spin time so that discovery settles; when the
-        graph still looks empty, wait up to FIND_TIME for a first node (then settle 0.5 s)."""
-        self.spin_for(self.spin_time)
-        if not self.sees_others() and FIND_TIME > self.spin_time:
-            if self.spin_for(FIND_TIME - self.spin_time, until=self.sees_others):
-                self.spin_for(0.5)
+        """ros2cli's DirectNode spin, made robust to slow discovery (see `settle`)."""
+        self.settle()
 
     # -- graph queries ------------------------------------------------------------------
     def topic_types(self, topic: str) -> list[str] | None:

@@ -20,8 +20,9 @@ folder, the recording folder or the .mcap file itself.
     nodes with use_sim_time follow the playback. The recorded /clock (the run's simulated
     time) is then not republished: two time bases on one topic would confuse every
     subscriber. Without `--clock` the recorded /clock is played like any other topic.
-  * the player joins the graph, waits `--spin-time` s for discovery (so that subscribers that
-    are already up are matched before the first message), then `--delay` s more, then plays;
+  * the player joins the graph and waits for discovery like the other graph verbs (at least
+    `--spin-time` s, then until the graph is stable), so that subscribers that are already up
+    are matched before the first message; then `--delay` s more, then plays;
     at the end it waits (up to 5 s) until reliable subscribers acknowledged every message.
   * a truncated recording is played as far as it can be read (with a warning).
 - `plot`: `cpf_sim.bag.analyze_recording` — summary.json, series.npz and the figures
@@ -304,7 +305,9 @@ class PlayVerb:
                     msg.clock.sec, msg.clock.nanosec = divmod(int(t_ns), NS)
                     clock_pub.publish(msg)
 
-            g.discover()        # match the subscribers that are already up
+            # match the subscribers that are already up (an empty graph is fine: no waiting
+            # for a first node as the list verbs do)
+            g.settle(ready=lambda: True)
             print(f"Playing {bag.path}: {total} messages on {len(chosen)} topic"
                   f"{'s' if len(chosen) != 1 else ''}, {(last_ns - begin_ns) / NS:.3f} s of "
                   f"recording at rate {args.rate:g}"

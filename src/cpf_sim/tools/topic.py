@@ -188,8 +188,8 @@ def topic_argument(parser, what: str = "listen to") -> None:
 
 def wait_for_type_blocking(g: GraphNode, topic: str) -> str:
     """ros2cli's get_msg_class(blocking=True) (hz, bw): wait for the topic as long as it
-    takes, saying so once."""
-    types = g.wait_for_topic(topic, g.spin_time)
+    takes, saying so once (after FIND_TIME: discovery of a busy run can take seconds)."""
+    types = g.wait_for_topic(topic, max(g.spin_time, FIND_TIME))
     if types is None:
         warn(f"WARNING: topic [{topic}] does not appear to be published yet")
         types = g.wait_for_topic(topic, None)
@@ -529,13 +529,10 @@ class InfoVerb:
     def main(self, args):
         with GraphNode(args) as g:
             topic = expand_topic(g.node, args.topic_name)
-            # the whole spin time, as ros2cli, so that every endpoint is counted; up to
-            # FIND_TIME when the topic has not appeared by then
-            started = time.monotonic()
-            types = g.wait_for_topic(topic, max(g.spin_time, FIND_TIME), settle=0.5)
-            rest = g.spin_time - (time.monotonic() - started)
-            if types is not None and rest > 0:
-                g.spin_for(rest)
+            # until the topic is there and its endpoint counts are stable (see GraphNode.settle)
+            g.settle(signature=lambda: (g.topic_types(topic), g.node.count_publishers(topic),
+                                        g.node.count_subscribers(topic)),
+                     ready=lambda: g.topic_types(topic) is not None)
             types = g.topic_types(topic)
             if types is None:
                 return f"Unknown topic '{args.topic_name}'"
