@@ -1,7 +1,7 @@
 """A participant of the bare lockstep barrier: acks every Step at once (benchmark only)."""
 import sys
 
-from cpf_msgs.msg import Ack, RunControl, Step
+from cpf_msgs.msg import Ack, Step
 from cpf_msgs_py import topics
 from cpf_msgs_py.lean_node import LeanNode, run_node
 
@@ -9,12 +9,11 @@ from cpf_msgs_py.lean_node import LeanNode, run_node
 class BarrierParticipant(LeanNode):
     def __init__(self, name: str):
         super().__init__(name)
-        self.name, self.done = name, False
+        self.name = name
         self.ack_pub = self.create_publisher(Ack, topics.ACK, topics.lockstep_qos())
         self.step_sub = self.create_subscription(Step, topics.STEP, self.on_step,
                                                  topics.lockstep_qos())
-        self.create_subscription(RunControl, topics.CONTROL, self.on_control,
-                                 topics.latched_qos())
+        self.stop_at_run_end()
         self.timer = self.create_timer(0.05, self.announce_ready)
 
     def announce_ready(self):
@@ -24,12 +23,6 @@ class BarrierParticipant(LeanNode):
 
     def on_step(self, msg):
         self.ack_pub.publish(Ack(step=msg.step, participant=self.name))
-
-    def on_control(self, msg):
-        self.done = msg.state != RunControl.RUNNING
-
-    def exit_status(self):
-        return 0 if self.done else None
 
 
 def main():

@@ -1,12 +1,12 @@
 """Shared fixtures: a private ROS domain per test, and process spawning that always cleans up."""
 import os
-import signal
 import subprocess
 import sys
 
 import pytest
 
 from cpf_sim.domain import allocate_domain
+from processes import stop
 
 
 @pytest.fixture
@@ -40,12 +40,4 @@ def spawn(ros_domain):
         return p
 
     yield _spawn
-    for p in procs:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGINT)
-    for p in procs:
-        try:
-            p.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait()
+    stop(procs)

@@ -19,19 +19,9 @@ from cpf_sim.bag import bag_info, iter_messages
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import load_scenario
 from cpf_sim.series import RunSeries
+from processes import sweep
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def sweep(marker: str) -> None:
-    """Kill every process whose command line mentions `marker` (the test's run folder)."""
-    out = subprocess.run(["pgrep", "-f", marker], capture_output=True, text=True).stdout
-    for pid in out.split():
-        if int(pid) != os.getpid():
-            try:
-                os.kill(int(pid), signal.SIGKILL)
-            except ProcessLookupError:
-                pass
 
 
 @pytest.fixture

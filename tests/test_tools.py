@@ -31,6 +31,7 @@ import yaml
 from cpf_sim.bag import bag_info, iter_messages, open_bag
 from cpf_sim.domain import allocate_domain
 from cpf_sim.tools import cli
+from processes import stop, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 PUBLISHER = str(ROOT / "tests" / "tools_publisher.py")
@@ -69,22 +70,6 @@ class Lines:
             self.lines.append(line)
             if pred(line):
                 return line
-
-
-def stop(procs) -> None:
-    """SIGINT every live process (group), then SIGKILL what is left after 5 s."""
-    for p in procs:
-        if p.poll() is None:
-            try:
-                os.killpg(p.pid, signal.SIGINT)
-            except ProcessLookupError:
-                pass
-    for p in procs:
-        try:
-            p.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait()
 
 
 def start_node(args, env, procs):
@@ -293,17 +278,6 @@ def test_topic_hz_reports_the_sim_time_rate(spawn, ros_domain):
 
 
 # -- a real recording ---------------------------------------------------------------------------
-def _sweep(marker: str) -> None:
-    """Kill every process whose command line mentions `marker` (the run folder)."""
-    out = subprocess.run(["pgrep", "-f", marker], capture_output=True, text=True).stdout
-    for pid in out.split():
-        if int(pid) != os.getpid():
-            try:
-                os.kill(int(pid), signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-
-
 @pytest.fixture(scope="module")
 def run_folder(tmp_path_factory):
     """One short distributed run (t-final 10 s) of the paper's scenario."""
@@ -321,7 +295,7 @@ def run_folder(tmp_path_factory):
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
-        _sweep(str(out))
+        sweep(str(out))
     assert p.returncode == 0, err[-3000:]
     assert (out / "recording" / "metadata.yaml").is_file() and (out / "summary.json").is_file()
     return out

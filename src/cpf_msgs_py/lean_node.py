@@ -29,6 +29,22 @@ class LeanNode(Node):
                           SubscriptionEventCallbacks(use_default_callbacks=False))
         return super().create_subscription(*args, **kwargs)
 
+    def stop_at_run_end(self) -> None:
+        """Follow /cpf/control (latched): once the run is DONE or ABORTED, `exit_status()`
+        says 0 and `run_node` ends the node."""
+        from cpf_msgs.msg import RunControl
+        from cpf_msgs_py import topics
+
+        def on_control(msg: RunControl):
+            if msg.state in (RunControl.DONE, RunControl.ABORTED):
+                self.run_over = True
+        self.run_over = False
+        self.create_subscription(RunControl, topics.CONTROL, on_control, topics.latched_qos())
+
+    def exit_status(self) -> int | None:
+        """None while the node has work; its exit status once it is done."""
+        return 0 if getattr(self, "run_over", False) else None
+
 
 class LeanLoop:
     """Runs one LeanNode's subscription and timer callbacks, in place of SingleThreadedExecutor.

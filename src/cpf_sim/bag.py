@@ -28,15 +28,13 @@ from __future__ import annotations
 
 import datetime as _dt
 import heapq
-import io
 import os
 import struct
-import time
 import zlib
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Iterable, Iterator, Mapping
 
 import yaml
 

@@ -146,14 +146,11 @@ class RecorderNode(LeanNode):
         return on_message
 
     def _status_callback(self, t: _Topic):
-        write = self.writer.write
-        open_channel = self._open_channel
-        now = time.time_ns
+        plain = self._callback(t)
 
         def on_status(data, info):
-            stamp = info["received_timestamp"] or now()
-            write(t.channel or open_channel(t), data, stamp, info["source_timestamp"] or stamp)
-            t.last = data
+            plain(data, info)
+            t.last = data           # the recorder ends once every last status is in
         return on_status
 
     def _control_callback(self, t: _Topic):

@@ -19,7 +19,7 @@ from collections import defaultdict
 from cpf_msgs_py.lean_node import LeanNode, run_node
 
 from cpf_coordination.config import ConfigError
-from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RelayStats, RunControl, VehicleStatus
+from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RelayStats, VehicleStatus
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import msg_to_packet, packet_to_msg, time_msg
 from cpf_vehicle.node import load_run_scenario
@@ -42,9 +42,8 @@ class RelayNode(LeanNode):
         self.counts: dict[tuple[int, str], int] = defaultdict(int)
         self.malformed = 0
         self.last_stats = None
-        self.done = False
 
-        lockstep, latched = topics.lockstep_qos(), topics.latched_qos()
+        lockstep = topics.lockstep_qos()
         self.inbox_pubs = {n: self.create_publisher(Delivery, topics.inbox_topic(n), lockstep)
                            for n in self.names}
         self.ack_pub = self.create_publisher(Ack, topics.ACK, lockstep)
@@ -57,7 +56,7 @@ class RelayNode(LeanNode):
             self.create_subscription(VehicleStatus, topics.status_topic(n),
                                      lambda m, n=n: self.on_status(n, m), lockstep)
             for n in self.names]
-        self.create_subscription(RunControl, topics.CONTROL, self.on_control, latched)
+        self.stop_at_run_end()
         recorder = 1 if self.get_parameter("recorder").value else 0
         self.needed = [(p.get_subscription_count, 1 + recorder) for p in self.inbox_pubs.values()]
         # Ack readers: clock, recorder; RelayStats readers: clock, recorder
@@ -145,17 +144,10 @@ class RelayNode(LeanNode):
                        if n not in acks or self.counts[(k, n)] < acks[n]]
             self.publish_stats(k - 1, missing)
 
-    def on_control(self, msg: RunControl):
-        if msg.state in (RunControl.DONE, RunControl.ABORTED):
-            self.done = True
-
-    def exit_status(self) -> int | None:
-        return 0 if self.done else None
 
 
 def main(argv=None) -> int:
     return run_node(RelayNode, label="relay", argv=argv, refused=(ConfigError,))
-
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ from rclpy.node import Node
 from cpf_msgs_py.lean_node import LeanNode, run_node
 
 from cpf_coordination.config import ConfigError
-from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RunControl, Step, VehicleStatus
+from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, Step, VehicleStatus
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import (msg_to_packet, odometry_from_status, packet_to_msg, path_msg,
                                  status_to_msg)
@@ -55,7 +55,6 @@ class VehicleNode(LeanNode):
         self.runtime = scenario.runtime(self.index)
         self.dt = scenario.dt
         self.odom_every = max(1, round(self.get_parameter("odom_period").value / self.dt))
-        self.done = False
         self.pending: Step | None = None
         self.inbox: dict[int, list] = {}
 
@@ -70,7 +69,7 @@ class VehicleNode(LeanNode):
         self.step_sub = self.create_subscription(Step, topics.STEP, self.on_step, lockstep)
         self.inbox_sub = self.create_subscription(Delivery, topics.inbox_topic(self.name),
                                                   self.on_delivery, lockstep)
-        self.create_subscription(RunControl, topics.CONTROL, self.on_control, latched)
+        self.stop_at_run_end()
         self.path_pub.publish(self.desired_path(scenario))
         recorder = 1 if self.get_parameter("recorder").value else 0
         # writers must know their readers before the first step, or reliable delivery of the
@@ -129,17 +128,10 @@ class VehicleNode(LeanNode):
         if step.step % self.odom_every == 0:
             self.odom_pub.publish(odometry_from_status(status, self.name))
 
-    def on_control(self, msg: RunControl):
-        if msg.state in (RunControl.DONE, RunControl.ABORTED):
-            self.done = True
-
-    def exit_status(self) -> int | None:
-        return 0 if self.done else None
 
 
 def main(argv=None) -> int:
     return run_node(VehicleNode, label="vehicle", argv=argv, refused=(ConfigError,))
-
 
 
 if __name__ == "__main__":

@@ -48,37 +48,36 @@ def warn(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
 
 
-def _domain_id(text: str) -> int:
+def argument_type(convert, test, expected: str):
+    """An argparse `type=`: `convert(text)`, refused unless `test(value)`; the error says what
+    was expected."""
     import argparse
 
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if not 0 <= value <= 232:
-        raise argparse.ArgumentTypeError("domain id must be an integer in 0..232")
-    return value
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            value = None
+        if value is None or not test(value):
+            raise argparse.ArgumentTypeError(f"invalid value {text!r}: expected {expected}")
+        return value
+    return parse
 
 
-def _non_negative_float(text: str) -> float:
-    import argparse
-
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not value >= 0:
-        raise argparse.ArgumentTypeError("value must be a non-negative number")
-    return value
+positive_int = argument_type(int, lambda v: v > 0, "a positive integer")
+unsigned_int = argument_type(int, lambda v: v >= 0, "a non-negative integer")
+positive_float = argument_type(float, lambda v: v > 0, "a positive number")
+non_negative_float = argument_type(float, lambda v: v >= 0, "a non-negative number")
+domain_id = argument_type(int, lambda v: 0 <= v <= 232, "a ROS domain id, an integer in 0..232")
 
 
 def add_graph_arguments(parser) -> None:
     """`--domain-id N` and `--spin-time S`, on every verb that joins the graph."""
     parser.add_argument(
-        "--domain-id", type=_domain_id, metavar="N", default=None,
+        "--domain-id", type=domain_id, metavar="N", default=None,
         help="ROS_DOMAIN_ID to join (default: the ROS_DOMAIN_ID environment variable, else 0)")
     parser.add_argument(
-        "--spin-time", type=_non_negative_float, metavar="S", default=DEFAULT_SPIN_TIME,
+        "--spin-time", type=non_negative_float, metavar="S", default=DEFAULT_SPIN_TIME,
         help=f"spin time to wait for discovery, in seconds (default: {DEFAULT_SPIN_TIME}); "
              f"verbs that print the graph then wait until it has been unchanged for "
              f"{QUIET_TIME:g} s (at most {FIND_TIME:g} s in all)")
@@ -100,8 +99,14 @@ class GraphNode:
         from rclpy.executors import SingleThreadedExecutor
 
         self._rclpy = rclpy
+        from rclpy.signals import SignalHandlerOptions
+
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        # No rclpy signal handlers: Ctrl-C is Python's KeyboardInterrupt, raised in this thread
+        # within one spin (<= 0.1 s), so the verb unwinds through close() and exits with status
+        # 2. rclpy's own handler shuts the context down under the verb's feet instead, which
+        # raced with its clean-up (a verb could exit 1, or hang in destroy).
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node(f"{HIDDEN_NODE_PREFIX}_{os.getpid()}",
                                       context=self.context,
                                       parameter_overrides=parameter_overrides or [])

@@ -34,11 +34,11 @@ folder, the recording folder or the .mcap file itself.
 """
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
-from . import VerbError, add_graph_arguments, warn
+from . import (VerbError, add_graph_arguments, non_negative_float, positive_float,
+               warn)
 
 CLOCK_TOPIC = "/clock"
 CLOCK_DEFAULT_HZ = 40.0
@@ -47,26 +47,6 @@ ACK_TIMEOUT_S = 5.0
 
 
 # -- shared -------------------------------------------------------------------------------------
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not value > 0:
-        raise argparse.ArgumentTypeError("value must be a positive number")
-    return value
-
-
-def _non_negative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not value >= 0:
-        raise argparse.ArgumentTypeError("value must be a non-negative number")
-    return value
-
-
 def bag_argument(parser) -> None:
     parser.add_argument("bag_path", metavar="RUN_OR_BAG",
                         help="a run folder, its recording folder (metadata.yaml + .mcap) or "
@@ -83,6 +63,17 @@ def open_recording(path: str):
         raise VerbError(str(e)) from None
     except OSError as e:
         raise VerbError(f"cannot read recording {path}: {e}") from None
+
+
+def recording_info(path: str):
+    """(bag, cpf_sim.bag.bag_info of it), errors as VerbError."""
+    from cpf_sim.bag import RecordingError, bag_info
+
+    bag = open_recording(path)
+    try:
+        return bag, bag_info(bag)
+    except RecordingError as e:
+        raise VerbError(str(e)) from None
 
 
 def truncation_note(bag, info=None) -> str | None:
@@ -111,13 +102,9 @@ class InfoVerb:
                                  "topic name")
 
     def main(self, args):
-        from cpf_sim.bag import RecordingError, bag_info, format_bag_info
+        from cpf_sim.bag import format_bag_info
 
-        bag = open_recording(args.bag_path)
-        try:
-            info = bag_info(bag)
-        except RecordingError as e:
-            raise VerbError(str(e)) from None
+        bag, info = recording_info(args.bag_path)
         key = {"name": lambda t: t.name, "type": lambda t: (t.type, t.name),
                "count": lambda t: (t.count, t.name)}[args.sort]
         info.topics = sorted(info.topics, key=key)
@@ -192,7 +179,7 @@ class PlayVerb:
 
     def add_arguments(self, parser):
         bag_argument(parser)
-        parser.add_argument("-r", "--rate", type=_positive_float, default=1.0,
+        parser.add_argument("-r", "--rate", type=positive_float, default=1.0,
                             help="rate at which to play back messages. Valid range > 0.0.")
         parser.add_argument("--topics", type=str, default=[], nargs="+", metavar="TOPIC",
                             help="topics to replay, separated by space. If none specified, "
@@ -201,18 +188,18 @@ class PlayVerb:
                             help="enables loop playback when playing a recording: it starts "
                                  "back at the beginning on reaching the end and plays "
                                  "indefinitely.")
-        parser.add_argument("--clock", type=_positive_float, nargs="?", const=CLOCK_DEFAULT_HZ,
+        parser.add_argument("--clock", type=positive_float, nargs="?", const=CLOCK_DEFAULT_HZ,
                             default=None, metavar="HZ",
                             help="publish to /clock at a specific frequency in Hz, to act as a "
                                  f"ROS Time Source (default when given: {CLOCK_DEFAULT_HZ:g}). "
                                  "The recorded /clock is then not republished.")
-        parser.add_argument("-d", "--delay", type=_non_negative_float, default=0.0,
+        parser.add_argument("-d", "--delay", type=non_negative_float, default=0.0,
                             metavar="S",
                             help="sleep duration before play (each loop), in seconds")
-        parser.add_argument("--start-offset", type=_non_negative_float, default=0.0,
+        parser.add_argument("--start-offset", type=non_negative_float, default=0.0,
                             metavar="S",
                             help="start the playback this many seconds into the recording")
-        parser.add_argument("--playback-duration", type=_positive_float, default=None,
+        parser.add_argument("--playback-duration", type=positive_float, default=None,
                             metavar="S",
                             help="playback duration, in seconds (recording time). Default: "
                                  "to the end")
@@ -242,16 +229,11 @@ class PlayVerb:
 
     def main(self, args):
         from cpf_msgs_py.yaml_dump import MessageTypeError, get_message_class
-        from cpf_sim.bag import RecordingError, bag_info
 
         from . import GraphNode
         from .rates import NS, PlaybackClock
 
-        bag = open_recording(args.bag_path)
-        try:
-            info = bag_info(bag)
-        except RecordingError as e:
-            raise VerbError(str(e)) from None
+        bag, info = recording_info(args.bag_path)
         note = truncation_note(bag)
         if note:
             warn(f"WARNING: {note} — playing what could be read")

@@ -18,11 +18,11 @@ Where cpf differs from ros2cli (Jazzy), on purpose:
 """
 from __future__ import annotations
 
-import argparse
 import builtins
 import time
 
-from . import FIND_TIME, GraphNode, VerbError, add_graph_arguments, warn
+from . import (FIND_TIME, GraphNode, VerbError, add_graph_arguments, positive_float,
+               positive_int, unsigned_int, warn)
 from .rates import BandwidthWindow, RateWindow, format_bw, format_hz
 
 DEFAULT_TRUNCATE_LENGTH = 128
@@ -30,36 +30,6 @@ CLOCK_TOPIC = "/clock"
 
 
 # -- argument types -------------------------------------------------------------------------
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value <= 0:
-        raise argparse.ArgumentTypeError("value must be a positive integer")
-    return value
-
-
-def unsigned_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError("value must be non-negative integer")
-    return value
-
-
-def positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not value > 0:
-        raise argparse.ArgumentTypeError("value must be a positive number")
-    return value
-
-
 def compile_filter(expr: str | None):
     """ros2cli's --filter: a Python expression over `m` (the message) and the builtins."""
     if not expr:
