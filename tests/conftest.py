@@ -1,5 +1,6 @@
 """Shared fixtures: a private ROS domain per test, and process spawning that always cleans up."""
 import os
+import signal
 import subprocess
 import sys
 
@@ -7,6 +8,11 @@ import pytest
 
 from cpf_sim.domain import allocate_domain
 from processes import stop
+
+# A shell starts background jobs (`.ci/run &`, nohup) with SIGINT ignored, and the children of
+# such a process inherit that: the Ctrl-C tests would then test nothing. A handler of our own is
+# not inherited; children start with the default and Python turns it into KeyboardInterrupt.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture

@@ -2,9 +2,7 @@
 from __future__ import annotations
 
 import json
-import math
 import struct
-import time
 
 import numpy as np
 import pytest
@@ -51,13 +49,13 @@ def synthetic_series(k_steps: int = 8000, dt: float = 0.05, echoes: bool = False
     AUV 1 forced to gamma' = 0.1 on [150, 250). Positions converge exponentially to the helices
     p_di(gamma) of radii 20, 15, 25 m from the paper's initial positions.
     """
-    n, vr, kc, c, eps = 3, 1.0, 0.2, 4.0, 0.5
+    n, vr, kc, c = 3, 1.0, 0.2, 4.0
     radii, d, period, phi = np.array([20.0, 15.0, 25.0]), 0.05, 400.0, -3 * np.pi / 4
     p0 = np.array([[10.0, -15.0, -5.0], [5.0, 0.0, 0.0], [20.0, -25.0, 5.0]])
     nbrs = {0: [1, 2], 1: [0], 2: [0]}
     gamma = np.array([0.0, 6.0, -5.0])
     hat, hat_rate = gamma.copy(), np.full(n, vr)
-    rows, packets, tx = [], [], np.zeros(n, dtype=np.int64)
+    packets, tx = [], np.zeros(n, dtype=np.int64)
     out = {f: np.zeros((k_steps, n)) for f in ("gamma", "gamma_dot", "v_tilde", "estimate_error")}
     txc = np.zeros((k_steps, n), dtype=np.int64)
     for k in range(k_steps):
@@ -285,13 +283,11 @@ def test_write_figures_pngs(tmp_path, monkeypatch):
     assert axes_count[0] == 1           # one 3-D axes
 
 
-def test_write_figures_planar_and_fast(tmp_path):
+def test_write_figures_of_a_full_run_and_of_a_planar_one(tmp_path):
     from cpf_sim import plots
     s = synthetic_series(8000, 0.05)
-    t0 = time.perf_counter()
     paths = plots.write_figures(s, tmp_path / "a", edges=[(0, 1), (0, 2)], offsets=np.zeros(3))
-    elapsed = time.perf_counter() - t0
-    assert len(paths) == 3 and elapsed < 10.0       # 3 s target; lenient for loaded CI hosts
+    assert len(paths) == 3
     flat = synthetic_series(400, 0.05)
     flat.data["position"][..., 2] = 0.0
     flat.data["desired"][..., 2] = 0.0

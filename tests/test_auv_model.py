@@ -69,7 +69,7 @@ def test_quaternion_derivative_gives_R_dot_equal_R_S_omega():
 # -- the equations of motion --------------------------------------------------------------------
 def reference_rhs(x, tau, P, current=np.zeros(3)):
     """(22)-(23) with numpy matrices, written independently of the float implementation."""
-    p, q, v, w = x[0:3], x[3:7] / np.linalg.norm(x[3:7]), x[7:10], x[10:13]
+    q, v, w = x[3:7] / np.linalg.norm(x[3:7]), x[7:10], x[10:13]   # position enters no force
     R = quat_to_rot(q)
     vr = v - R.T @ current
     M, J = np.diag(P.M), np.diag(P.J)

@@ -164,7 +164,7 @@ def test_lost_broadcast_resynchronizes_at_next_delivered_packet():
         gamma += 0.05 * 0.2
         packets += [(t, p) for p in a.step(t, gamma, 0.2, 1.0, 0.0, 0.0)]
     assert len(packets) >= 3
-    (t1, p1), (t2, p2) = packets[0], packets[1]
+    t1, p1 = packets[0]             # packets[1] is lost
     b.receive(t1 + 0.05, p1)
     assert b.copies[0].estimate == estimate_from(EstimatorModel.REFERENCE, 1, p1)
     # p2 lost; p3 delivered: the copy is the sender's internal estimate after p3

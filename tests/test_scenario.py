@@ -148,7 +148,7 @@ def test_bad_scenario_is_refused_with_a_clear_error(case, write, capsys, tmp_pat
     path = write(base, mutate)
     err = _refused([str(path)], capsys, tmp_path)
     assert f"{path}: {key} = {value}" in err
-    assert f": expected " in err and expected in err
+    assert ": expected " in err and expected in err
     with pytest.raises(ConfigError) as exc:
         load_scenario(path)
     assert exc.value.file == str(path) and exc.value.key == key
