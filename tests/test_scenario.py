@@ -257,3 +257,13 @@ def test_main_runs_an_overridden_scenario(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["scenario"] == "strict_feedback_ring" and summary["seed"] == 4
     assert summary["steps"] == 11 and summary["t_final"] == 0.2
+
+
+def test_main_refuses_a_run_folder_that_holds_something(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "summary.json").write_text("{}")
+    assert run.main([str(RING), "--mode", "inprocess", "--t-final", "0.2", "--out", str(out)]) == 2
+    assert "already exists and is not an empty folder" in capsys.readouterr().err
+    assert [p.name for p in out.iterdir()] == ["summary.json"]      # nothing was touched
+    assert (out / "summary.json").read_text() == "{}"

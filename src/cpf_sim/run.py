@@ -99,6 +99,11 @@ def main(argv=None) -> int:
         print(f"[cpf] scenario refused: {exc}", file=sys.stderr)
         return 2
     out = args.out or default_out(scenario)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        print(f"[cpf] run folder refused: {out} already exists and is not an empty folder "
+              "(a run never overwrites another): choose another --out or remove it",
+              file=sys.stderr)
+        return 2
     out.mkdir(parents=True, exist_ok=True)
     (out / "scenario.yaml").write_text(yaml.safe_dump(scenario.data, sort_keys=False))
     print(f"[cpf] {scenario.name}: {len(scenario.specs)} agents, {scenario.n_steps} steps, "
