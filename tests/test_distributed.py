@@ -19,7 +19,7 @@ from cpf_sim.bag import bag_info, iter_messages
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import load_scenario
 from cpf_sim.series import RunSeries
-from processes import sweep
+from processes import stop, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -184,3 +184,49 @@ def test_ctrl_c_stops_every_node_and_leaves_a_readable_recording(run_dir):
     assert left.split() == [], f"orphaned processes: {left}"
     steps = sum(1 for _ in iter_messages(run_dir / "recording", ["/cpf/step"]))
     assert steps > 10
+
+
+def test_stray_packets_are_rejected_counted_and_change_nothing(run_dir):
+    """A foreign publisher on /auv1/packets, mid-run: packets naming another sender and packets
+    of an unknown kind. The relay rejects and counts every one, no node crashes, and the run
+    (analysed from its recording, which holds the stray packets too) is the in-process run."""
+    import re
+    from cpf_sim.bag import decode
+    t_final = 20.0          # 10 s of wall time at --rate 2: the rogues publish for 2 s of it
+    proc = subprocess.Popen([sys.executable, "-m", "cpf_sim.run", "scenarios/paper_auv3.yaml",
+                             "--clock", "realtime", "--rate", "2", "--t-final", str(t_final),
+                             "--out", str(run_dir)],
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True)
+    rogues = []
+    try:
+        domain = None
+        for line in proc.stderr:
+            found = re.search(r"ROS_DOMAIN_ID=(\d+)", line)
+            domain = domain or (found and found.group(1))
+            if "t =" in line:
+                break
+        env = {**os.environ, "ROS_DOMAIN_ID": domain}
+        for fields in ("{sender: 1, kind: 0, step: 20, gamma: 1.0}",     # auv2's, on auv1's topic
+                       "{sender: 0, kind: 7, step: 20, gamma: 1.0}"):    # no such kind
+            rogues.append(subprocess.Popen(
+                [sys.executable, str(ROOT / "tests" / "tools_publisher.py"), "--node", "rogue",
+                 "--pub", "/auv1/packets", "cpf_msgs/msg/CoordinationPacket", "5", fields,
+                 "--count", "10"], env=env, stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL, start_new_session=True))
+        _, err = proc.communicate(timeout=120)
+    finally:
+        stop(rogues + [proc])
+    assert proc.returncode == 0, err
+    stray = [decode("cpf_msgs/msg/CoordinationPacket", data) for _, _, _, data in
+             iter_messages(run_dir / "recording", ["/auv1/packets"])]
+    stray = [m for m in stray if m.sender != 0 or m.kind == 7]
+    assert {m.kind for m in stray} == {0, 7}, "the recording holds what was on the wire"
+    stats = [decode("cpf_msgs/msg/RelayStats", data) for _, _, _, data in
+             iter_messages(run_dir / "recording", ["/relay/stats"])]
+    # each rogue sent 10; early ones may precede discovery, by the relay or by the recorder
+    assert 2 <= stats[-1].rejected <= 20
+    distributed = RunSeries.load(run_dir / "series.npz")
+    reference, _ = run_inprocess(load_scenario(ROOT / "scenarios/paper_auv3.yaml",
+                                               t_final=t_final))
+    assert np.array_equal(distributed.packets, reference.packets)
+    np.testing.assert_array_equal(distributed.data["gamma"], reference.data["gamma"])

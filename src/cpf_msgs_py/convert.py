@@ -108,6 +108,20 @@ def msg_to_packet(msg, dt: float) -> Packet:
     )
 
 
+def packet_from(msg, sender: int, dt: float) -> Packet | None:
+    """The packet `msg` on vehicle `sender`'s packets topic, or None when it is not one: a
+    malformed message (unknown kind, non-integer fields) or one that names another sender.
+    The relay forwards only these, and a recording is analysed with the same rule, so a stray
+    publisher on a packets topic is rejected and counted, never counted as a transmission.
+    (Non-finite values pass here; the receiver's CommunicationLogic rejects and counts them.)
+    """
+    try:
+        p = msg_to_packet(msg, dt)
+    except (ValueError, TypeError):
+        return None
+    return p if p.sender == sender else None
+
+
 # --- VehicleStatus -----------------------------------------------------------------------------
 
 def _vec3(target, values, names=("x", "y", "z")) -> None:

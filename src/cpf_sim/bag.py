@@ -691,7 +691,7 @@ def _scenario_from_recording(bag: Bag, text: str, base_dir: Path | str | None):
 def _rebuild(path, base_dir=None):
     """(series, meta, scenario) of a recording; raises IncompleteRecording when the recording
     does not hold every status of the run."""
-    from cpf_msgs_py.convert import msg_to_packet, msg_to_status
+    from cpf_msgs_py.convert import msg_to_status, packet_from
     from cpf_sim.series import SeriesBuilder
 
     bag = open_bag(path)
@@ -735,7 +735,9 @@ def _rebuild(path, base_dir=None):
             builder.add_status(msg_to_status(msg, dt))
         for data in by_topic.get(f"/{name}/packets", ()):
             msg = decode(PACKET_TYPE, data)
-            builder.add_packet(msg.step, msg_to_packet(msg, dt))
+            packet = packet_from(msg, i, dt)     # the relay's rule: it forwarded only these
+            if packet is not None and 0 <= msg.step < n_steps:
+                builder.add_packet(msg.step, packet)
     if relay_stats is not None:
         builder.lost = int(decode(relay_stats[0] or "cpf_msgs/msg/RelayStats",
                                   relay_stats[1]).lost)

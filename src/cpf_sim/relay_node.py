@@ -21,7 +21,7 @@ from cpf_msgs_py.lean_node import LeanNode, run_node
 from cpf_coordination.config import ConfigError
 from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RelayStats, VehicleStatus
 from cpf_msgs_py import topics
-from cpf_msgs_py.convert import msg_to_packet, packet_to_msg, time_msg
+from cpf_msgs_py.convert import packet_from, packet_to_msg, time_msg
 from cpf_vehicle.node import load_run_scenario
 
 
@@ -72,13 +72,9 @@ class RelayNode(LeanNode):
             self.ack_pub.publish(Ack(step=topics.READY_STEP, participant=topics.RELAY))
 
     def on_packet(self, vehicle: str, msg: CoordinationPacket):
-        try:
-            p = msg_to_packet(msg, self.dt)
-        except (ValueError, TypeError):
-            self.malformed += 1
-            return
-        if p.sender != self.names.index(vehicle) or msg.step < self.step:
-            self.malformed += 1      # not this topic's vehicle, or for a step already closed
+        p = packet_from(msg, self.names.index(vehicle), self.dt)
+        if p is None or msg.step < self.step:
+            self.malformed += 1      # malformed, not this topic's vehicle, or for a closed step
             return
         self.packets[msg.step].append(p)
         self.counts[(msg.step, vehicle)] += 1
