@@ -192,7 +192,7 @@ def test_stray_packets_are_rejected_counted_and_change_nothing(run_dir):
     (analysed from its recording, which holds the stray packets too) is the in-process run."""
     import re
     from cpf_sim.bag import decode
-    t_final = 20.0          # 10 s of wall time at --rate 2: the rogues publish for 2 s of it
+    t_final = 30.0          # 15 s of wall time at --rate 2
     proc = subprocess.Popen([sys.executable, "-m", "cpf_sim.run", "scenarios/paper_auv3.yaml",
                              "--clock", "realtime", "--rate", "2", "--t-final", str(t_final),
                              "--out", str(run_dir)],
@@ -211,7 +211,7 @@ def test_stray_packets_are_rejected_counted_and_change_nothing(run_dir):
             rogues.append(subprocess.Popen(
                 [sys.executable, str(ROOT / "tests" / "tools_publisher.py"), "--node", "rogue",
                  "--pub", "/auv1/packets", "cpf_msgs/msg/CoordinationPacket", "5", fields,
-                 "--count", "10"], env=env, stdout=subprocess.DEVNULL,
+                 "--count", "40"], env=env, stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL, start_new_session=True))
         _, err = proc.communicate(timeout=120)
     finally:
@@ -223,8 +223,8 @@ def test_stray_packets_are_rejected_counted_and_change_nothing(run_dir):
     assert {m.kind for m in stray} == {0, 7}, "the recording holds what was on the wire"
     stats = [decode("cpf_msgs/msg/RelayStats", data) for _, _, _, data in
              iter_messages(run_dir / "recording", ["/relay/stats"])]
-    # each rogue sent 10; early ones may precede discovery, by the relay or by the recorder
-    assert 2 <= stats[-1].rejected <= 20
+    # each rogue publishes for 8 s of the run's 15 (at 5 Hz); discovery may take seconds of it
+    assert 2 <= stats[-1].rejected <= 80
     distributed = RunSeries.load(run_dir / "series.npz")
     reference, _ = run_inprocess(load_scenario(ROOT / "scenarios/paper_auv3.yaml",
                                                t_final=t_final))
