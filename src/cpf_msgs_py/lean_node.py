@@ -9,8 +9,11 @@ clock says which), so they drop both.
 """
 from __future__ import annotations
 
+import sys
+
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
@@ -80,7 +83,6 @@ class LeanLoop:
         return ws
 
     def spin_once(self, timeout_sec: float) -> None:
-        from rclpy.executors import ExternalShutdownException
         context = self.node.context
         if not context.ok():
             raise ExternalShutdownException()
@@ -118,10 +120,6 @@ def run_node(make_node, *, label: str, argv=None, refused: tuple = (), timeout_s
     `on_exit(node)` runs in every case before the node is destroyed (the recorder finishes its
     file there).
     """
-    import sys
-
-    from rclpy.executors import ExternalShutdownException
-
     from cpf_msgs_py.topics import drain
 
     rclpy.init(args=argv if argv is not None else sys.argv)

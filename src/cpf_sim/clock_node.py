@@ -26,7 +26,6 @@ import time
 from pathlib import Path
 
 from rclpy.duration import Duration
-from cpf_msgs_py.lean_node import LeanNode, run_node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
@@ -34,6 +33,7 @@ from cpf_coordination.config import ConfigError
 from cpf_msgs.msg import Ack, RelayStats, RunControl, Step
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import time_msg
+from cpf_msgs_py.lean_node import LeanNode, run_node
 from cpf_vehicle.node import load_run_scenario
 
 
@@ -182,7 +182,6 @@ class ClockNode(LeanNode):
 
 def main(argv=None) -> int:
     return run_node(ClockNode, label="clock", argv=argv, refused=(ConfigError,))
-
 
 
 if __name__ == "__main__":

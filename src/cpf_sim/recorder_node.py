@@ -29,13 +29,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from cpf_msgs_py.lean_node import LeanNode, run_node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from cpf_coordination.config import ConfigError
 from cpf_msgs.msg import Ack, RunControl, VehicleStatus
 from cpf_msgs_py import topics
+from cpf_msgs_py.lean_node import LeanNode, run_node
 from cpf_msgs_py.yaml_dump import MessageTypeError, get_message_class
 from cpf_sim.bag import BagWriter, offered_qos_yaml
 
@@ -286,7 +286,6 @@ def main(argv=None) -> int:
     return run_node(RecorderNode, label="recorder", argv=argv, timeout_sec=0.1,
                     refused=(ConfigError, FileExistsError, MessageTypeError),
                     on_exit=RecorderNode.close)
-
 
 
 if __name__ == "__main__":

@@ -16,12 +16,11 @@ import sys
 import time
 from collections import defaultdict
 
-from cpf_msgs_py.lean_node import LeanNode, run_node
-
 from cpf_coordination.config import ConfigError
 from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RelayStats, VehicleStatus
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import packet_from, packet_to_msg, time_msg
+from cpf_msgs_py.lean_node import LeanNode, run_node
 from cpf_vehicle.node import load_run_scenario
 
 

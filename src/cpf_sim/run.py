@@ -19,17 +19,7 @@ import yaml
 from cpf_coordination.config import ConfigError
 
 from .scenario import DEFAULT_SCENARIO, Scenario, load_scenario
-
-
-def _positive_rate(text: str) -> float:
-    try:
-        rate = float(text)
-    except ValueError:
-        rate = float("nan")
-    if not 0 < rate < float("inf"):
-        raise argparse.ArgumentTypeError(f"invalid value {text!r}: expected a real-time factor "
-                                         "> 0, e.g. 1 (wall time) or 10 (ten times faster)")
-    return rate
+from .tools import positive_float
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -42,7 +32,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--t-final", type=float, dest="t_final")
     p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep",
                    help="distributed mode: as fast as possible, or paced to wall time x --rate")
-    p.add_argument("--rate", type=_positive_rate, default=1.0,
+    p.add_argument("--rate", type=positive_float, default=1.0,
                    help="real-time factor of --clock realtime (> 0)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="override a scenario value by its dotted path (repeatable)")

@@ -18,13 +18,12 @@ from pathlib import Path
 import numpy as np
 from rclpy.node import Node
 
-from cpf_msgs_py.lean_node import LeanNode, run_node
-
 from cpf_coordination.config import ConfigError
 from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, Step, VehicleStatus
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import (msg_to_packet, odometry_from_status, packet_to_msg, path_msg,
                                  status_to_msg)
+from cpf_msgs_py.lean_node import LeanNode, run_node
 from nav_msgs.msg import Odometry, Path as PathMsg
 
 
