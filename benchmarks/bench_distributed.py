@@ -36,7 +36,7 @@ def bare_barrier(scenario, participants: list[str], workdir: Path) -> float:
         for name in participants:
             launch.start(name, [str(HERE / "barrier_participant.py"), name], env, workdir)
         clock = launch.start("clock", node_args(
-            "cpf_sim.clock_node", scenario_file, workdir, "-p", "recorder:=false",
+            "cpf_sim.ros.clock", scenario_file, workdir, "-p", "recorder:=false",
             "-p", "participants:=[" + ",".join(participants) + "]"), env, workdir,
             stdout=subprocess.PIPE)
         wall = None

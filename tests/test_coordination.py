@@ -130,13 +130,13 @@ def test_broadcast_receiver_copy_equals_sender_internal():
             assert b.receive(t + 0.05, p) == []             # delivered next step
         # after delivery the copy equals the internal estimator exactly, at any time
         if a.tx:
-            assert b.copies[0].estimate == a.links[BROADCAST].internal
+            assert b.held_estimate(0) == a.internal_estimate()
     assert a.tx > 3 and b.rx == a.tx
 
 
 def test_rejections_are_counted_never_applied():
     b = logic(1, (0, 2), 3)
-    before = b.copies[0].estimate
+    before = b.held_estimate(0)
     cases = {
         "not_neighbour": data(1.0, 5, 1),
         "non_finite": data(1.0, 0, 1, gamma=float("nan")),
@@ -152,7 +152,7 @@ def test_rejections_are_counted_never_applied():
     assert b.receive(2.0, data(1.6, 0, 2, gamma=9.0)) == []   # stale sequence
     assert b.rejected["stale_sequence"] == 2
     assert b.rx == 1 and b.rx_rejected == 7
-    assert b.copies[0].estimate != before and b.copies[0].estimate.gamma0 == 7.0
+    assert b.held_estimate(0) != before and b.held_estimate(0).gamma0 == 7.0
 
 
 def test_lost_broadcast_resynchronizes_at_next_delivered_packet():
@@ -166,11 +166,11 @@ def test_lost_broadcast_resynchronizes_at_next_delivered_packet():
     assert len(packets) >= 3
     t1, p1 = packets[0]             # packets[1] is lost
     b.receive(t1 + 0.05, p1)
-    assert b.copies[0].estimate == estimate_from(EstimatorModel.REFERENCE, 1, p1)
+    assert b.held_estimate(0) == estimate_from(EstimatorModel.REFERENCE, 1, p1)
     # p2 lost; p3 delivered: the copy is the sender's internal estimate after p3
     t3, p3 = packets[2]
     b.receive(t3 + 0.05, p3)
-    assert b.copies[0].estimate == estimate_from(EstimatorModel.REFERENCE, 1, p3)
+    assert b.held_estimate(0) == estimate_from(EstimatorModel.REFERENCE, 1, p3)
 
 
 # -- delayed links ---------------------------------------------------------------------------
@@ -194,7 +194,7 @@ def run_pair(delays, tau_bar, steps, dt=0.05, lose=lambda k, p: False, drift=0.4
         out += a.step(t, gamma, drift, 1.0, 0.0, 0.0)
         out += b.step(t, 1.0 * t, 1.0, 1.0, 0.0, 0.0)
         a.report(t, gamma, drift)
-        records.append((t, a.links[1].internal, b.copies[0].estimate, a.links[1].outstanding))
+        records.append((t, a.internal_estimate(1), b.held_estimate(0), a.in_flight(1)))
         relay.submit(k, [p for p in out if not lose(k, p)])
         gamma += drift * dt
     return a, b, records
@@ -207,7 +207,7 @@ def test_delayed_switch_is_simultaneous_at_agreed_instant():
     in_flight = int(rec[-1][3] is not None)                 # the last packet may be under way
     assert a.tx >= 5 and a.timeouts == 0 and b.echoes >= a.tx - in_flight
     switches = 0
-    for (t, internal, copy, _), (_, prev_internal, prev_copy, _) in zip(rec[1:], rec):
+    for (t, internal, copy, _), (_, prev_internal, _, _) in zip(rec[1:], rec, strict=False):
         assert internal == copy                              # synchronized at every step
         if internal != prev_internal:
             switches += 1

@@ -22,6 +22,7 @@ from cpf_sim.series import RunSeries
 from processes import stop, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.ros        # every test here spawns node processes
 
 
 @pytest.fixture
@@ -143,10 +144,10 @@ def test_clock_names_a_silent_participant_after_its_timeout(spawn, tmp_path):
     file.write_text(yaml.safe_dump(scenario.data, sort_keys=False))
     common = ["--ros-args", "-p", f"scenario_file:={file}",
               "-p", f"base_dir:={ROOT / 'scenarios'}", "-p", "recorder:=false"]
-    spawn(["-m", "cpf_sim.relay_node", *common])
-    vehicles = {n: spawn(["-m", "cpf_vehicle.node", *common, "-r", f"__ns:=/{n}",
+    spawn(["-m", "cpf_sim.ros.relay", *common])
+    vehicles = {n: spawn(["-m", "cpf_sim.ros.vehicle", *common, "-r", f"__ns:=/{n}",
                           "-p", f"vehicle:={n}"]) for n in scenario.names}
-    clock = spawn(["-m", "cpf_sim.clock_node", *common, "-p", "timeout:=2.0"])
+    clock = spawn(["-m", "cpf_sim.ros.clock", *common, "-p", "timeout:=2.0"])
     for line in clock.stdout:                      # progress lines: wait for step > 100
         parts = line.split()
         if parts and parts[0] == b"progress" and int(parts[1]) > 100:

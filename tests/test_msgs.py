@@ -150,18 +150,18 @@ def test_status_round_trip_is_exact():
         tuple(s.orientation)
     assert list(m.neighbours) == [2, 3] and m.tx == 2**64 - 1 and m.saturated is True
     m2 = deserialize_message(serialize_message(m), VehicleStatusMsg)
-    back = convert.msg_to_status(m2, dt=DT)
+    back = VehicleStatus(**convert.status_fields(m2, dt=DT))
     assert_status_equal(s, back)
     assert back.t == 0.15000000000000002
     # without dt the time comes from the stamp (ns precision)
-    assert convert.msg_to_status(m2).t == 0.15
+    assert convert.status_fields(m2)["t"] == 0.15
 
 
 def test_status_accepts_numpy_scalars_and_empty_neighbours():
     s = make_status()
     s = VehicleStatus(**{**s.__dict__, "gamma": np.float64(0.25), "tx": np.int64(5),
                          "saturated": np.bool_(False), "neighbours": (), "estimates": ()})
-    back = convert.msg_to_status(convert.status_to_msg(s, "auv1"), dt=DT)
+    back = VehicleStatus(**convert.status_fields(convert.status_to_msg(s, "auv1"), dt=DT))
     assert back.gamma == 0.25 and back.tx == 5 and back.saturated is False
     assert back.neighbours == () and back.estimates == ()
 

@@ -73,15 +73,15 @@ def run_paper(sets: list[str]) -> PaperRun:
         t = k * sc.dt
         for rt in runtimes:
             i = rt.index
-            internal_at[k, i] = rt.logic.links[BROADCAST].internal.at(t)
+            internal_at[k, i] = rt.logic.internal_estimate().at(t)
             hat = []
             for j in rt.logic.neighbours:
-                copy = rt.logic.copies[j].estimate
+                copy = rt.logic.held_estimate(j)
                 assert copy == previous[j], (k, i, j)
                 hat.append(copy.at(t))
                 checked[0] += 1
             disagreement[k, i] = sum(hat)      # gamma_i is filled in after the run
-        previous.update({rt.index: rt.logic.links[BROADCAST].internal for rt in runtimes})
+        previous.update({rt.index: rt.logic.internal_estimate() for rt in runtimes})
 
     series, wall = run_inprocess(sc, observer=observer)
     degree = np.array([len(sc.graph.neighbours(i)) for i in range(n)])

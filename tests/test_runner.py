@@ -158,18 +158,18 @@ def test_no_delay_copies_equal_internal_estimator_at_every_step():
         senders_seen.update((k, i) for i in senders)
         for rt in runtimes:
             i = rt.index
-            internal = rt.logic.links[BROADCAST].internal
+            internal = rt.logic.internal_estimate()
             internal_at[k, i] = internal.at(t)
             hat_used[(k, i)] = [previous[j][0].at(t) for j in rt.logic.neighbours]
             for j in rt.logic.neighbours:
-                copy = runtimes[j].logic.copies[i]
-                assert copy.estimate == previous[i][0], (k, i, j)
-                assert copy.last_sequence == previous[i][1], (k, i, j)
+                copy = runtimes[j].logic.held_estimate(i)
+                assert copy == previous[i][0], (k, i, j)
+                assert runtimes[j].logic.held_sequence(i) == previous[i][1], (k, i, j)
                 checked[0] += 1
                 if i not in senders:
-                    assert copy.estimate == internal, (k, i, j)
+                    assert copy == internal, (k, i, j)
                     checked[1] += 1
-        previous.update({rt.index: (rt.logic.links[BROADCAST].internal, rt.logic.sequence)
+        previous.update({rt.index: (rt.logic.internal_estimate(), rt.logic.sequence)
                          for rt in runtimes})
 
     series, _ = run_inprocess(sc, observer=observer)
@@ -213,18 +213,19 @@ def test_delayed_links_switch_together_at_the_agreed_instant():
         for rt in runtimes:
             i = rt.index
             for l in rt.logic.neighbours:
-                internal = rt.logic.links[l].internal
-                copy = runtimes[l].logic.copies[i]
-                assert internal == copy.estimate, (k, i, l)
+                internal = rt.logic.internal_estimate(l)
+                copy = runtimes[l].logic.held_estimate(i)
+                sequence = runtimes[l].logic.held_sequence(i)
+                assert internal == copy, (k, i, l)
                 prev = last.get((i, l))
                 if prev is not None:
                     if internal is not prev[0]:
                         switches.setdefault((i, l), []).append((k, internal))
-                    if copy.estimate is not prev[1]:
-                        copy_switches.setdefault((i, l), []).append((k, copy.estimate))
-                    if copy.last_sequence != prev[2]:
-                        delivered[(i, copy.last_sequence)] = k
-                last[(i, l)] = (internal, copy.estimate, copy.last_sequence)
+                    if copy is not prev[1]:
+                        copy_switches.setdefault((i, l), []).append((k, copy))
+                    if sequence != prev[2]:
+                        delivered[(i, sequence)] = k
+                last[(i, l)] = (internal, copy, sequence)
 
     series, _ = run_inprocess(sc, observer=observer)
     assert switches == copy_switches
@@ -297,11 +298,11 @@ def test_lost_broadcast_resynchronizes_at_next_delivered_packet():
         for rt in runtimes:
             i = rt.index
             for j in rt.logic.neighbours:
-                copy = runtimes[j].logic.copies[i]
                 if i in senders:                 # i reset its estimator; j hears it next step
                     continue
-                synced = copy.estimate == rt.logic.links[BROADCAST].internal
-                assert synced == (copy.last_sequence == rt.logic.sequence), (k, i, j)
+                synced = runtimes[j].logic.held_estimate(i) == rt.logic.internal_estimate()
+                assert synced == (runtimes[j].logic.held_sequence(i) == rt.logic.sequence), \
+                    (k, i, j)
                 if not synced:
                     desync[0] += 1
                 elif state.get((i, j)) is False:
@@ -329,11 +330,12 @@ def test_delayed_loss_switches_stay_paired():
 
     def observer(k, runtimes, sent):
         for rt in runtimes:
-            for l, link in rt.logic.links.items():
-                if last.get((rt.index, l)) is not None and link.internal is not last[(rt.index, l)]:
-                    assert link.internal == runtimes[l].logic.copies[rt.index].estimate, k
+            for l in rt.logic.link_ids:
+                internal = rt.logic.internal_estimate(l)
+                if last.get((rt.index, l)) is not None and internal is not last[(rt.index, l)]:
+                    assert internal == runtimes[l].logic.held_estimate(rt.index), k
                     paired[0] += 1
-                last[(rt.index, l)] = link.internal
+                last[(rt.index, l)] = internal
 
     sc, series = _delayed_loss_run(observer)
     assert series.lost > 10 and paired[0] > 20
@@ -347,18 +349,18 @@ def test_delayed_link_is_synchronized_whenever_idle():
 
     def observer(k, runtimes, sent):
         for rt in runtimes:
-            for l, link in rt.logic.links.items():
-                copy = runtimes[l].logic.copies[rt.index]
-                if link.outstanding is None:
-                    assert link.internal == copy.estimate, (k, rt.index, l)
+            for l in rt.logic.link_ids:
+                if rt.logic.in_flight(l) is None:
+                    assert rt.logic.internal_estimate(l) == \
+                        runtimes[l].logic.held_estimate(rt.index), (k, rt.index, l)
                     idle[0] += 1
             if rt.logic.timeouts > timed_out.get(rt.index, 0):
                 # a timeout at this step: the fresh packet went out at this very step
                 fresh = [p for p in sent if p.sender == rt.index and p.kind is Kind.DATA]
                 assert len(fresh) >= rt.logic.timeouts - timed_out.get(rt.index, 0), k
                 for p in fresh:
-                    copy = runtimes[p.receiver].logic.copies[rt.index]
-                    if copy.estimate != rt.logic.links[p.receiver].internal:
+                    copy = runtimes[p.receiver].logic.held_estimate(rt.index)
+                    if copy != rt.logic.internal_estimate(p.receiver):
                         echo_lost[0] += 1        # the receiver had switched, the sender not
                 timed_out[rt.index] = rt.logic.timeouts
 
@@ -395,7 +397,7 @@ def test_lost_echo_is_resent_at_the_timeout_and_resynchronizes():
                 continue
             queue.append((k + lag, p))
         rec.append((k, [p for p in out if p.kind is Kind.DATA and p.sender == 0],
-                    a.links[1].internal, b.copies[0].estimate))
+                    a.internal_estimate(1), b.held_estimate(0)))
 
     def step_at(x):
         return math.ceil(x / dt - TIME_TOL)
@@ -431,12 +433,14 @@ def _pair(path, k_steps=5):
 
 def _same_state(x, y):
     assert np.array_equal(x.x, y.x)
-    assert {j: c.estimate for j, c in x.logic.copies.items()} == \
-        {j: c.estimate for j, c in y.logic.copies.items()}
-    assert {j: c.last_sequence for j, c in x.logic.copies.items()} == \
-        {j: c.last_sequence for j, c in y.logic.copies.items()}
-    assert {l: (ln.internal, ln.outstanding) for l, ln in x.logic.links.items()} == \
-        {l: (ln.internal, ln.outstanding) for l, ln in y.logic.links.items()}
+    def held(logic):
+        return [(logic.held_estimate(j), logic.held_sequence(j)) for j in logic.neighbours]
+
+    def internal(logic):
+        return [(logic.internal_estimate(l), logic.in_flight(l)) for l in logic.link_ids]
+
+    assert held(x.logic) == held(y.logic)
+    assert internal(x.logic) == internal(y.logic)
     assert (x.logic.tx, x.logic.rx, x.logic.sequence) == (y.logic.tx, y.logic.rx, y.logic.sequence)
 
 
@@ -472,7 +476,7 @@ def test_rejected_packets_are_counted_and_change_nothing():
     # a valid packet after the rejected ones is still applied
     ok = Packet(sender=1, sequence=1, **{**good, "stamp": (k + 49) * dt})
     a[0].step(k + 50, [ok])
-    assert a[0].logic.rx == 1 and a[0].logic.copies[1].estimate.gamma0 == 0.3
+    assert a[0].logic.rx == 1 and a[0].logic.held_estimate(1).gamma0 == 0.3
 
 
 def test_rejected_packets_delayed_protocol():
@@ -546,11 +550,12 @@ def test_uniform_delays_are_drawn_per_packet():
             if p.kind is Kind.DATA:
                 stamps[(p.sender, p.sequence)] = p.stamp
         for rt in runtimes:
-            for j, copy in rt.logic.copies.items():
-                if last.get((j, rt.index), 0) != copy.last_sequence:
-                    tau = k * sc.dt - stamps[(j, copy.last_sequence)]
+            for j in rt.logic.neighbours:
+                sequence = rt.logic.held_sequence(j)
+                if last.get((j, rt.index), 0) != sequence:
+                    tau = k * sc.dt - stamps[(j, sequence)]
                     delays.setdefault((j, rt.index), []).append(tau)
-                last[(j, rt.index)] = copy.last_sequence
+                last[(j, rt.index)] = sequence
 
     run_inprocess(sc, observer=observer)
     assert len(delays) == 8                          # every direction carried packets

@@ -10,7 +10,8 @@ import yaml
 
 from cpf_coordination.config import ConfigError
 from cpf_sim import run
-from cpf_sim.scenario import SCENARIO_DIR, load_scenario, load_yaml
+from cpf_sim.scenario import SCENARIO_DIR, load_scenario
+from cpf_sim.scenario_input import load_yaml
 
 RING = SCENARIO_DIR / "strict_feedback_ring.yaml"
 DELAY = SCENARIO_DIR / "strict_feedback_delay.yaml"

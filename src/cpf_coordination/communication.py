@@ -228,9 +228,29 @@ class CommunicationLogic:
         copies = [self.copies[j].estimate for j in self.neighbours]
         return [c.at(t) for c in copies], [c.rate for c in copies]
 
-    def internal_estimates(self, t: float) -> dict[int, float]:
-        """gamma_hat_i as held for each link (key BROADCAST in the no-delay protocol)."""
-        return {l: link.internal.at(t) for l, link in self.links.items()}
+    @property
+    def link_ids(self) -> tuple[int, ...]:
+        """The links this agent keeps an internal estimator for: each neighbour with delays,
+        else the one broadcast link (BROADCAST)."""
+        return tuple(self.links)
+
+    def internal_estimate(self, link: int = BROADCAST) -> Estimate:
+        """The internal estimator gamma_hat_i for `link`: what that neighbour holds of this
+        agent once the link is idle."""
+        return self.links[link].internal
+
+    def in_flight(self, link: int = BROADCAST) -> Packet | None:
+        """The DATA packet sent on `link` whose switch is still to come (delayed protocol)."""
+        out = self.links[link].outstanding
+        return out.packet if out is not None else None
+
+    def held_estimate(self, j: int) -> Estimate:
+        """This agent's copy of neighbour j's estimate (what its coordination law uses)."""
+        return self.copies[j].estimate
+
+    def held_sequence(self, j: int) -> int:
+        """The sequence number of the last packet of neighbour j this agent applied."""
+        return self.copies[j].last_sequence
 
     def report(self, t: float, gamma: float, gamma_dot: float) -> EstimateReport:
         """After the trigger decision: the internal estimator closest to violating its bound.

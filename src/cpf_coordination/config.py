@@ -85,12 +85,6 @@ class Section:
             raise self.error(name, value, "a non-empty string")
         return value
 
-    def boolean(self, name: str, default: Any = _MISSING) -> bool:
-        value = self.raw(name, default)
-        if not isinstance(value, bool):
-            raise self.error(name, value, "true or false")
-        return value
-
     def choice(self, name: str, options: Sequence[str], default: Any = _MISSING) -> str:
         value = self.raw(name, default)
         if value not in options:

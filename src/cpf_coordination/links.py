@@ -144,8 +144,10 @@ class Relay:
     def __post_init__(self):
         self._due: dict[int, list[tuple[int, Packet]]] = defaultdict(list)
 
-    def submit(self, step: int, packets: list[Packet]) -> None:
-        """All packets sent at `step` (by every agent), in any order."""
+    def submit(self, step: int, packets: list[Packet]) -> list[tuple[Packet, int, int]]:
+        """All packets sent at `step` (by every agent), in any order; returns what was
+        scheduled, as (packet, receiver, delivery step)."""
+        scheduled = []
         for p in sorted(packets, key=Packet.order_key):
             self.counters.received += 1
             neighbours = self.links.graph.neighbours(p.sender) \
@@ -163,6 +165,8 @@ class Relay:
                     self.counters.lost += 1
                 else:
                     self._due[m].append((r, p))
+                    scheduled.append((p, r, m))
+        return scheduled
 
     def due(self, step: int) -> dict[int, list[Packet]]:
         """Packets to deliver at `step`, per receiver, in (sender, kind, sequence) order."""

@@ -1,8 +1,10 @@
 """Conversions between the ROS-free dataclasses and ROS messages.
 
-- `cpf_coordination.packets.Packet`  <-> `cpf_msgs/msg/CoordinationPacket`
-- `cpf_vehicle.status.VehicleStatus` <-> `cpf_msgs/msg/VehicleStatus`
-- `VehicleStatus` -> `nav_msgs/msg/Odometry`; a (N, 3) array of points -> `nav_msgs/msg/Path`
+- `cpf_coordination.packets.Packet` <-> `cpf_msgs/msg/CoordinationPacket`
+- a vehicle status (any object with the fields of `cpf_vehicle.status.VehicleStatus`) ->
+  `cpf_msgs/msg/VehicleStatus` and `nav_msgs/msg/Odometry`; the message -> those fields
+  (`status_fields`), so this adapter does not depend on the vehicle package
+- a (N, 3) array of points -> `nav_msgs/msg/Path`
 
 Time. Header stamps are `builtin_interfaces/Time` (integer seconds + nanoseconds), so a stamp
 is the sim time rounded to the nearest nanosecond and does NOT give back the float the
@@ -23,10 +25,9 @@ from typing import Any
 import numpy as np
 
 from cpf_coordination.packets import Kind, Packet
-from cpf_vehicle.status import VehicleStatus
 
-__all__ = ["time_msg", "time_float", "packet_to_msg", "msg_to_packet", "status_to_msg",
-           "msg_to_status", "odometry_from_status", "path_msg"]
+__all__ = ["time_msg", "time_float", "packet_to_msg", "msg_to_packet", "packet_from",
+           "status_to_msg", "status_fields", "odometry_from_status", "path_msg"]
 
 _NS = 1_000_000_000
 
@@ -130,8 +131,8 @@ def _vec3(target, values, names=("x", "y", "z")) -> None:
         setattr(target, name, float(x))
 
 
-def status_to_msg(status: VehicleStatus, name: str, frame_id: str = "world"):
-    """VehicleStatus -> cpf_msgs/VehicleStatus (header.stamp = status.t rounded to ns)."""
+def status_to_msg(status, name: str, frame_id: str = "world"):
+    """A vehicle status -> cpf_msgs/VehicleStatus (header.stamp = status.t rounded to ns)."""
     from cpf_msgs.msg import VehicleStatus as VehicleStatusMsg
 
     m = VehicleStatusMsg()
@@ -166,16 +167,17 @@ def status_to_msg(status: VehicleStatus, name: str, frame_id: str = "world"):
     return m
 
 
-def msg_to_status(msg, dt: float | None = None) -> VehicleStatus:
-    """cpf_msgs/VehicleStatus -> VehicleStatus; every field round-trips exactly.
+def status_fields(msg, dt: float | None = None) -> dict[str, Any]:
+    """cpf_msgs/VehicleStatus -> the fields of `cpf_vehicle.status.VehicleStatus`, each
+    exactly as sent (`VehicleStatus(**status_fields(msg, dt))` round-trips).
 
     `t`: with `dt` given, t = msg.step * dt exactly (the runtime's t); without it, t is read
-    from the header stamp (nanosecond precision; see the module docstring). The name is in
-    `msg.name` (VehicleStatus has no name field).
+    from the header stamp (nanosecond precision; see the module docstring). The vehicle's name
+    is in `msg.name` (the dataclass has no name field).
     """
     t = msg.step * dt if dt is not None else time_float(msg.header.stamp)
     o = msg.orientation
-    return VehicleStatus(
+    return dict(
         step=int(msg.step),
         t=t,
         vehicle=int(msg.vehicle),
@@ -208,9 +210,9 @@ def msg_to_status(msg, dt: float | None = None) -> VehicleStatus:
 
 # --- nav_msgs ----------------------------------------------------------------------------------
 
-def odometry_from_status(status: VehicleStatus, name: str | None = None,
+def odometry_from_status(status, name: str | None = None,
                          frame_id: str = "world", child_frame_id: str | None = None):
-    """VehicleStatus -> nav_msgs/Odometry.
+    """A vehicle status -> nav_msgs/Odometry.
 
     pose = position + orientation in `frame_id`; twist = the body-frame linear and angular
     velocities, i.e. in `child_frame_id` (default '<name>/base_link', or

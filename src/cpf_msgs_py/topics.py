@@ -39,17 +39,30 @@ def path_topic(vehicle: str) -> str:
     return f"/{vehicle}/path"
 
 
-def lockstep_qos():
+def _qos(*, keep_all: bool, latched: bool, reliable: bool = True):
+    # rclpy is imported here, not at module level: the names above are read without ROS
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE, depth=1000)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
+        depth=1000 if keep_all else 1,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def lockstep_qos():
+    """Lockstep and per-step topics: RELIABLE, KEEP_ALL, VOLATILE."""
+    return _qos(keep_all=True, latched=False)
 
 
 def latched_qos():
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    """Latched facts (run state, scenario, desired paths): RELIABLE, TRANSIENT_LOCAL, depth 1."""
+    return _qos(keep_all=False, latched=True)
+
+
+def recording_qos(*, latched: bool, reliable: bool = True):
+    """What the recorder subscribes with: KEEP_ALL, and the durability and reliability the
+    publishers offer (as rosbag2 adapts)."""
+    return _qos(keep_all=True, latched=latched, reliable=reliable)
 
 
 def vehicle_topics(vehicle: str) -> list[tuple[str, str]]:
@@ -69,20 +82,3 @@ def run_topics(vehicles: list[str]) -> list[tuple[str, str]]:
     for v in vehicles:
         out += vehicle_topics(v)
     return out
-
-
-def drain(node, seconds: float = 5.0) -> bool:
-    """Wait until every reliable reader acknowledged what `node` published, at most `seconds`.
-
-    A process that exits right after its last publish takes unacknowledged reliable samples
-    with it (the recorder, the slowest reader, loses the run's last statuses). Call it before
-    `destroy_node` on a normal end; returns False when a reader did not acknowledge in time.
-    """
-    import time
-    from rclpy.duration import Duration
-    deadline = time.monotonic() + seconds
-    acked = True
-    for publisher in list(node.publishers):
-        left = max(0.0, deadline - time.monotonic())
-        acked = publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and acked
-    return acked

@@ -16,7 +16,7 @@ Conventions (SPEC section 6):
   that is k*dt up to rounding (150.00000000000003) is treated as exactly on the boundary.
   A packet's time is its send stamp (`packets["t"]`).
 * **estimate_bound_violations** counts (step, vehicle) pairs with
-  ``estimate_error > estimate_bound + 1e-9`` (the `VehicleStatus.bound_violated` test): a step at
+  ``estimate_error > estimate_bound + 1e-9`` (`bound_violations`): a step at
   which two vehicles violate the bound counts twice. Zero means the invariant (10) held.
 * Transmission counts (`tx`, `tx_total`, window `tx`) count DATA packets of the packets table;
   with per-link unicast (delayed protocol) one trigger event to two neighbours is two packets.
@@ -34,10 +34,11 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from cpf_coordination.packets import Kind
 from cpf_sim.series import PACKET_DTYPE, RunSeries
 
-DATA, ECHO = 0, 1           # packet kinds (cpf_coordination.packets.Kind)
-BOUND_TOLERANCE = 1e-9      # same as VehicleStatus.bound_violated
+DATA, ECHO = int(Kind.DATA), int(Kind.ECHO)   # the packets table stores kinds as integers
+BOUND_TOLERANCE = 1e-9      # |gamma_hat - gamma| may exceed its bound by this (rounding)
 _TIME_TOL = 1e-6            # boundary tolerance, as a fraction of dt
 
 
@@ -134,51 +135,17 @@ def summarize(series: RunSeries, *, scenario: str, mode: str, seed: int, t_final
     Extra keys beyond the SPEC minimum: `broadcast_fraction`, `steps`, per-vehicle `echoes`
     and per-window `tx_rate` (DATA packets per second of window length).
     """
-    names = list(series.names)
-    n, k_steps = len(names), len(series.t)
-    t = np.asarray(series.t, dtype=float)
-    dt = float(series.dt)
+    n, k_steps = len(series.names), len(series.t)
     data = _packets(series, DATA)
     echo = _packets(series, ECHO)
-
-    pf = pf_error_total(series)
-    ce = coordination_error(series, edges, offsets)
     wall_s = float(wall_s)
-
-    vehicles: dict[str, dict] = {}
-    for i, name in enumerate(names):
-        vehicles[name] = {
-            "tx": int(np.count_nonzero(data["sender"] == i)),
-            "rx": int(series.data["rx"][-1, i]) if k_steps else 0,
-            "rx_rejected": int(series.data["rx_rejected"][-1, i]) if k_steps else 0,
-            "echoes": int(np.count_nonzero(echo["sender"] == i)),
-            "pf_error_final": _f(series.data["pf_error"][-1, i]) if k_steps else None,
-            "gamma_final": _f(series.data["gamma"][-1, i]) if k_steps else None,
-        }
-
-    win: dict[str, dict] = {}
-    data_t = data["t"].astype(float)
-    for wname, (t0, t1) in windows.items():
-        t0, t1 = float(t0), float(t1)
-        if not t1 > t0:
-            raise ValueError(f"window {wname!r}: t1 = {t1} must exceed t0 = {t0}")
-        m = window_mask(t, t0, t1, dt)
-        tx = int(np.count_nonzero(window_mask(data_t, t0, t1, dt)))
-        pf_max, pf_mean = _stats(pf[m])
-        ce_max, ce_mean = _stats(ce[m])
-        win[str(wname)] = {
-            "t0": t0, "t1": t1, "tx": tx, "tx_rate": tx / (t1 - t0),
-            "pf_error_max": pf_max, "pf_error_mean": pf_mean,
-            "coord_error_max": ce_max, "coord_error_mean": ce_mean,
-        }
-
     tx_total = int(len(data))
     return {
         "scenario": str(scenario),
         "mode": str(mode),
         "seed": int(seed),
         "t_final": float(t_final),
-        "dt": dt,
+        "dt": float(series.dt),
         "wall_s": wall_s,
         "rtf": (float(t_final) / wall_s) if wall_s > 0 else None,
         "tx_total": tx_total,
@@ -187,9 +154,48 @@ def summarize(series: RunSeries, *, scenario: str, mode: str, seed: int, t_final
         "estimate_bound_violations": int(np.count_nonzero(bound_violations(series))),
         "broadcast_fraction": (tx_total / (n * k_steps)) if n * k_steps else None,
         "steps": int(k_steps),
-        "vehicles": vehicles,
-        "windows": win,
+        "vehicles": _vehicle_summaries(series, data, echo),
+        "windows": _window_summaries(series, data, edges, offsets, windows),
     }
+
+
+def _vehicle_summaries(series: RunSeries, data: np.ndarray, echo: np.ndarray) -> dict:
+    k_steps = len(series.t)
+    out: dict[str, dict] = {}
+    for i, name in enumerate(series.names):
+        out[name] = {
+            "tx": int(np.count_nonzero(data["sender"] == i)),
+            "rx": int(series.data["rx"][-1, i]) if k_steps else 0,
+            "rx_rejected": int(series.data["rx_rejected"][-1, i]) if k_steps else 0,
+            "echoes": int(np.count_nonzero(echo["sender"] == i)),
+            "pf_error_final": _f(series.data["pf_error"][-1, i]) if k_steps else None,
+            "gamma_final": _f(series.data["gamma"][-1, i]) if k_steps else None,
+        }
+    return out
+
+
+def _window_summaries(series: RunSeries, data: np.ndarray, edges, offsets,
+                      windows: Mapping[str, tuple[float, float]]) -> dict:
+    t = np.asarray(series.t, dtype=float)
+    dt = float(series.dt)
+    pf = pf_error_total(series)
+    ce = coordination_error(series, edges, offsets)
+    data_t = data["t"].astype(float)
+    out: dict[str, dict] = {}
+    for wname, (t0, t1) in windows.items():
+        t0, t1 = float(t0), float(t1)
+        if not t1 > t0:
+            raise ValueError(f"window {wname!r}: t1 = {t1} must exceed t0 = {t0}")
+        m = window_mask(t, t0, t1, dt)
+        tx = int(np.count_nonzero(window_mask(data_t, t0, t1, dt)))
+        pf_max, pf_mean = _stats(pf[m])
+        ce_max, ce_mean = _stats(ce[m])
+        out[str(wname)] = {
+            "t0": t0, "t1": t1, "tx": tx, "tx_rate": tx / (t1 - t0),
+            "pf_error_max": pf_max, "pf_error_mean": pf_mean,
+            "coord_error_max": ce_max, "coord_error_mean": ce_mean,
+        }
+    return out
 
 
 def write_summary(path: Path | str, summary: dict) -> Path:

@@ -691,7 +691,8 @@ def _scenario_from_recording(bag: Bag, text: str, base_dir: Path | str | None):
 def _rebuild(path, base_dir=None):
     """(series, meta, scenario) of a recording; raises IncompleteRecording when the recording
     does not hold every status of the run."""
-    from cpf_msgs_py.convert import msg_to_status, packet_from
+    from cpf_msgs_py.convert import packet_from, status_fields
+    from cpf_vehicle.status import VehicleStatus
     from cpf_sim.series import SeriesBuilder
 
     bag = open_bag(path)
@@ -732,7 +733,7 @@ def _rebuild(path, base_dir=None):
             if not 0 <= msg.step < n_steps:
                 raise RecordingError(f"{bag.path}: /{name}/status at step {msg.step}, outside "
                                      f"the run's steps 0..{n_steps - 1}")
-            builder.add_status(msg_to_status(msg, dt))
+            builder.add_status(VehicleStatus(**status_fields(msg, dt)))
         for data in by_topic.get(f"/{name}/packets", ()):
             msg = decode(PACKET_TYPE, data)
             packet = packet_from(msg, i, dt)     # the relay's rule: it forwarded only these

@@ -106,17 +106,17 @@ def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str =
     recorder_flag = ("-p", f"recorder:={str(record).lower()}")
     try:
         if record:
-            launch.start("recorder", node_args("cpf_sim.recorder_node", scenario_file,
+            launch.start("recorder", node_args("cpf_sim.ros.recorder", scenario_file,
                                                base_dir, "-p", f"output:={recording}"),
                          env, log_dir)
-        launch.start("relay", node_args("cpf_sim.relay_node", scenario_file, base_dir,
+        launch.start("relay", node_args("cpf_sim.ros.relay", scenario_file, base_dir,
                                         *recorder_flag), env, log_dir)
         for name in scenario.names:
-            launch.start(name, node_args("cpf_vehicle.node", scenario_file, base_dir,
+            launch.start(name, node_args("cpf_sim.ros.vehicle", scenario_file, base_dir,
                                          "-r", f"__ns:=/{name}", "-p", f"vehicle:={name}",
                                          *recorder_flag), env, log_dir)
         clock = launch.start("clock", node_args(
-            "cpf_sim.clock_node", scenario_file, base_dir, "-p", f"mode:={mode}",
+            "cpf_sim.ros.clock", scenario_file, base_dir, "-p", f"mode:={mode}",
             "-p", f"rate:={float(rate)}", "-p", f"timeout:={float(timeout)}", *recorder_flag),
             env, log_dir, stdout=subprocess.PIPE)
         _follow_clock(clock, launch, progress)

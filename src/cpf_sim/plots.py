@@ -185,10 +185,28 @@ def _fig_trajectories(series: RunSeries, edges, title: str) -> Figure:
         ax.plot(*d, ls=(0, (4, 3)), lw=1.0, color=_darker(colors[i]))
         ax.plot(*pos[0, i, :dims].reshape(dims, 1), marker="o", ms=8, color=colors[i],
                 mec="k", ls="none", zorder=5)
-
     inst = _instants(k_steps)
+    _draw_formation(ax, pos, inst, edges, colors, dims)
+    _equal_scale(ax, pos, des, planar)
+    handles = _trajectory_legend(series.names, colors, t[inst], bool(edges))
+    head = "Trajectories (solid) and desired paths (dashed)"
+    if planar:
+        ax.set_title(f"{title}: {head}" if title else head)
+        ax.legend(handles=handles, loc="best", fontsize=8, framealpha=0.85)
+        fig.subplots_adjust(left=0.08, right=0.97, bottom=0.07, top=0.94)
+    else:
+        fig.suptitle(f"{title}: {head}" if title else head, y=0.97)
+        fig.subplots_adjust(left=-0.06, right=1.04, bottom=-0.1, top=1.04)
+        fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.01, 0.93), fontsize=8,
+                   framealpha=0.85)
+    return fig
+
+
+def _draw_formation(ax, pos: np.ndarray, instants: np.ndarray, edges, colors, dims: int):
+    """The vehicles at a few common instants (one marker shape each), joined along the graph."""
+    n = pos.shape[1]
     links = list(edges) if edges else [(i, i + 1) for i in range(n - 1)]
-    for m, k in enumerate(inst):
+    for m, k in enumerate(instants):
         mk = INSTANT_MARKERS[m % len(INSTANT_MARKERS)]
         for i, j in links:
             seg = pos[k, [i, j], :dims].T
@@ -197,7 +215,9 @@ def _fig_trajectories(series: RunSeries, edges, title: str) -> Figure:
             ax.plot(*pos[k, i, :dims].reshape(dims, 1), marker=mk, ms=8, color=colors[i],
                     mec="k", mew=0.8, ls="none", zorder=6)
 
-    # equal scale: a cube (3-D) around the data
+
+def _equal_scale(ax, pos: np.ndarray, des: np.ndarray, planar: bool) -> None:
+    """Equal scale on every axis (a square, or a box around the data with a minimum height)."""
     pts = np.concatenate([pos.reshape(-1, 3), des.reshape(-1, 3)])
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     if pts.size:
@@ -210,7 +230,8 @@ def _fig_trajectories(series: RunSeries, edges, title: str) -> Figure:
         else:
             h = span[:2].max()
             spans = np.array([h, h, max(span[2], MIN_Z_ASPECT * h)]) * 1.05
-            for setter, c, s in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), center, spans):
+            for setter, c, s in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), center, spans,
+                                    strict=True):
                 setter(c - s / 2, c + s / 2)
             ax.set_box_aspect(tuple(spans / spans.max()), zoom=0.95)
             ax.view_init(elev=24, azim=-58)
@@ -218,26 +239,18 @@ def _fig_trajectories(series: RunSeries, edges, title: str) -> Figure:
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
 
-    handles = [Line2D([], [], color=colors[i], lw=2.0, alpha=0.75, label=series.names[i])
-               for i in range(n)]
+
+def _trajectory_legend(names, colors, instant_times, with_edges: bool) -> list:
+    handles = [Line2D([], [], color=colors[i], lw=2.0, alpha=0.75, label=name)
+               for i, name in enumerate(names)]
     handles += [Line2D([], [], color="0.25", ls=(0, (4, 3)), lw=1.0, label="desired point path"),
                 Line2D([], [], color="0.6", marker="o", mec="k", ls="none", ms=7, label="start")]
-    for m, k in enumerate(inst):
+    for m, t in enumerate(instant_times):
         handles.append(Line2D([], [], color="0.6", marker=INSTANT_MARKERS[m % len(INSTANT_MARKERS)],
-                              mec="k", ls="none", ms=7, label=f"t = {t[k]:.0f} s"))
+                              mec="k", ls="none", ms=7, label=f"t = {t:.0f} s"))
     handles.append(Line2D([], [], color="k", lw=0.8, alpha=0.7,
-                          label="formation (graph edges)" if edges else "formation"))
-    head = "Trajectories (solid) and desired paths (dashed)"
-    if planar:
-        ax.set_title(f"{title}: {head}" if title else head)
-        ax.legend(handles=handles, loc="best", fontsize=8, framealpha=0.85)
-        fig.subplots_adjust(left=0.08, right=0.97, bottom=0.07, top=0.94)
-    else:
-        fig.suptitle(f"{title}: {head}" if title else head, y=0.97)
-        fig.subplots_adjust(left=-0.06, right=1.04, bottom=-0.1, top=1.04)
-        fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.01, 0.93), fontsize=8,
-                   framealpha=0.85)
-    return fig
+                          label="formation (graph edges)" if with_edges else "formation"))
+    return handles
 
 
 def _fig_errors(series: RunSeries, edges, offsets, windows, title: str) -> Figure:

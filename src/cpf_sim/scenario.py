@@ -7,12 +7,10 @@ and nodes use: one `VehicleRuntime` per agent and the `Relay` of the medium. Eve
 from __future__ import annotations
 
 import copy
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from cpf_coordination.communication import CommunicationLogic, DelayProtocol
 from cpf_coordination.config import ConfigError, Section
@@ -25,79 +23,10 @@ from cpf_vehicle.agent import Agent, StepInput
 from cpf_vehicle.models import agent_from_config
 from cpf_vehicle.runtime import Gains, RateOverride, VehicleRuntime
 
+from .scenario_input import apply_override, load_yaml
+
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 DEFAULT_SCENARIO = SCENARIO_DIR / "paper_auv3.yaml"
-
-
-# -- loading and overrides ---------------------------------------------------------------------
-def load_yaml(path: Path) -> dict:
-    try:
-        text = Path(path).read_text()
-    except OSError as exc:
-        raise ConfigError(str(path), "", None, f"a readable scenario file ({exc.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(str(path), "", None, f"valid YAML ({exc})") from None
-    if not isinstance(data, dict):
-        raise ConfigError(str(path), "", data, "a mapping at the top level")
-    return data
-
-
-def apply_override(data: dict, assignment: str, file: str) -> None:
-    """`key.path=value` into the scenario mapping; list items by index or by their `name`."""
-    if "=" not in assignment:
-        raise ConfigError(file, assignment, assignment, "--set KEY=VALUE with a dotted KEY")
-    key, text = assignment.split("=", 1)
-    parts = key.split(".")
-    node = data
-    for depth, part in enumerate(parts[:-1]):
-        node = _child(node, part, ".".join(parts[: depth + 1]), file)
-    last = parts[-1]
-    value = _override_value(text, key, file)
-    if isinstance(node, list):
-        node[_index(node, last, key, file)] = value
-    elif isinstance(node, dict):
-        node[last] = value
-    else:
-        raise ConfigError(file, key, node, "a mapping or list to set a key in")
-
-
-_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
-
-
-def _override_value(text: str, key: str, file: str):
-    """The value of `--set KEY=TEXT`, parsed as YAML; a plain number with an exponent and no
-    dot (1e30, 2E-3) is a number, although YAML 1.1 (PyYAML) reads it as a string."""
-    if not text:
-        return None
-    try:
-        value = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(file, key, text, f"a YAML value after '=' ({problem})") from None
-    if isinstance(value, str) and _NUMBER.fullmatch(text.strip()):
-        return float(text)
-    return value
-
-
-def _index(node: list, part: str, key: str, file: str) -> int:
-    if part.lstrip("-").isdigit() and -len(node) <= int(part) < len(node):
-        return int(part)
-    for i, item in enumerate(node):
-        if isinstance(item, dict) and item.get("name") == part:
-            return i
-    raise ConfigError(file, key, part, f"an index below {len(node)} or the name of an item")
-
-
-def _child(node, part: str, key: str, file: str):
-    if isinstance(node, list):
-        return node[_index(node, part, key, file)]
-    if isinstance(node, dict):
-        if part not in node:
-            node[part] = {}
-        return node[part]
-    raise ConfigError(file, key, node, "a mapping or list")
 
 
 # -- the checked scenario ----------------------------------------------------------------------
@@ -188,6 +117,14 @@ def load_scenario(path: Path | str | None = None, overrides: list[str] = (),
     return scenario_from_dict(data, str(path), path.resolve().parent, horizon=declared)
 
 
+def load_run_scenario(scenario_file: str, base_dir: str = "") -> Scenario:
+    """The resolved scenario a run's launcher wrote (`<run>/scenario.yaml`), as every node
+    process of the run loads it; files it names are found relative to `base_dir` (default:
+    the scenario file's folder)."""
+    base = base_dir or str(Path(scenario_file).resolve().parent)
+    return scenario_from_dict(load_yaml(Path(scenario_file)), scenario_file, Path(base))
+
+
 def scenario_from_dict(data: dict, file: str, base_dir: Path,
                        horizon: float | None = None) -> Scenario:
     """Validate a scenario mapping. `horizon`: if given, every window must end by it (the
@@ -197,59 +134,83 @@ def scenario_from_dict(data: dict, file: str, base_dir: Path,
     top = Section(data, "", file)
     name = top.string("name")
     top.raw("description", "")
+    dt, t_final = _timing(top)
+    seed = top.integer("seed", 0, minimum=0)
+    v_r = top.number("v_r")
+    agent_sections = top.sections("agents")
+    names = _agent_names(agent_sections)
+    index = {nm: i for i, nm in enumerate(names)}
+    graph = _graph(top.section("graph"), index)
+    offsets = _offsets(top.section("formation", {}), index)
+    defaults = _defaults(top.section("coordination"), top.section("communication"))
+    overrides = _events(top, index, t_final)
+    specs = [_agent_spec(s, names[i], v_r, base_dir, defaults, overrides.get(i, ()))
+             for i, s in enumerate(agent_sections)]
+    if len({s.agent.relative_degree for s in specs}) > 1:
+        raise top.error("agents", [s.data.get("model") for s in agent_sections],
+                        "agents of one relative degree (the coordination law is common)")
+    links, delay = _links(top.section("links", {}), graph, names, dt)
+    windows = _windows(top.section("windows", {}), t_final, horizon)
+    top.finish()
+    return Scenario(name, file, data, dt, t_final, seed, v_r, specs, graph, offsets,
+                    defaults.estimator, links, delay, windows)
+
+
+def _timing(top: Section) -> tuple[float, float]:
     dt = top.number("dt", positive=True)
     t_final = top.number("t_final", positive=True)
     n = t_final / dt
     if abs(n - round(n)) > 1e-6:
         raise top.error("t_final", t_final, f"a whole multiple of dt = {dt}")
-    seed = top.integer("seed", 0, minimum=0)
-    v_r = top.number("v_r")
+    return dt, t_final
 
-    agent_sections = top.sections("agents")
-    names = []
-    for s in agent_sections:
+
+def _agent_names(sections: list[Section]) -> list[str]:
+    names: list[str] = []
+    for s in sections:
         agent_name = s.string("name")
         if agent_name in names:
             raise s.error("name", agent_name, "a name not used by another agent")
         names.append(agent_name)
-    index = {nm: i for i, nm in enumerate(names)}
+    return names
 
-    graph = _graph(top.section("graph"), index)
-    offsets = _offsets(top.section("formation", {}), index)
-    coordination = top.section("coordination")
-    k_default = coordination.number("k", positive=True)
-    k2_default = coordination.number("k2", 0.0, nonnegative=True)
+
+@dataclass(frozen=True)
+class _Defaults:
+    """The scenario-wide coordination gains and trigger, which an agent's own `coordination`
+    section may override, and the estimator model (one for the whole run)."""
+
+    k: float
+    k2: float
+    c: float
+    c_dot: float
+    estimator: EstimatorModel
+
+
+def _defaults(coordination: Section, comm: Section) -> _Defaults:
+    k = coordination.number("k", positive=True)
+    k2 = coordination.number("k2", 0.0, nonnegative=True)
     coordination.finish()
-    comm = top.section("communication")
     estimator = EstimatorModel(comm.choice("estimator", [m.value for m in EstimatorModel],
                                            EstimatorModel.REFERENCE.value))
-    c_default = comm.number("c", positive=True)
-    c_dot_default = comm.number("c_dot", 0.0, nonnegative=True)
+    c = comm.number("c", positive=True)
+    c_dot = comm.number("c_dot", 0.0, nonnegative=True)
     comm.finish()
+    return _Defaults(k, k2, c, c_dot, estimator)
 
-    overrides = _events(top, index, t_final)
-    specs = []
-    for i, s in enumerate(agent_sections):
-        agent = agent_from_config(s, v_r=v_r, base_dir=base_dir)
-        per = s.section("coordination", {})
-        gains = Gains(k=per.number("k", k_default, positive=True),
-                      k2=per.number("k2", k2_default, nonnegative=True))
-        trigger = Trigger(per.number("c", c_default, positive=True),
-                          per.number("c_dot", c_dot_default, nonnegative=True))
-        per.finish()
-        if agent.relative_degree == 2 and not gains.k2 > 0:
-            raise per.error("k2", gains.k2, "k2 > 0 for relative-degree-two agents (law (25))")
-        specs.append(AgentSpec(names[i], agent, gains, trigger, overrides.get(i, ())))
-    degrees = {s.agent.relative_degree for s in specs}
-    if len(degrees) > 1:
-        raise top.error("agents", [s.data.get("model") for s in agent_sections],
-                        "agents of one relative degree (the coordination law is common)")
 
-    links, delay = _links(top.section("links", {}), graph, names, dt)
-    windows = _windows(top.section("windows", {}), t_final, horizon)
-    top.finish()
-    return Scenario(name, file, data, dt, t_final, seed, v_r, specs, graph, offsets,
-                    estimator, links, delay, windows)
+def _agent_spec(s: Section, name: str, v_r: float, base_dir: Path, defaults: _Defaults,
+                overrides: tuple[RateOverride, ...]) -> AgentSpec:
+    agent = agent_from_config(s, v_r=v_r, base_dir=base_dir)
+    per = s.section("coordination", {})
+    gains = Gains(k=per.number("k", defaults.k, positive=True),
+                  k2=per.number("k2", defaults.k2, nonnegative=True))
+    trigger = Trigger(per.number("c", defaults.c, positive=True),
+                      per.number("c_dot", defaults.c_dot, nonnegative=True))
+    per.finish()
+    if agent.relative_degree == 2 and not gains.k2 > 0:
+        raise per.error("k2", gains.k2, "k2 > 0 for relative-degree-two agents (law (25))")
+    return AgentSpec(name, agent, gains, trigger, overrides)
 
 
 def _graph(section: Section, index: dict[str, int]) -> Graph:

@@ -1,26 +1,9 @@
-"""The recorder node: every topic of the run into a rosbag2-layout MCAP recording.
+"""The recorder node: every topic of the run into a rosbag2-layout MCAP recording, as
+`ros2 bag record -a` does; what it records, with which QoS, and when it ends:
+docs/architecture.md, "The recorder".
 
-    python -m cpf_sim.recorder_node --ros-args -p output:=run/recording \
+    python -m cpf_sim.ros.recorder --ros-args -p output:=run/recording \
         -p scenario_file:=run/scenario.yaml [-p base_dir:=scenarios] [-p quiet_s:=0.5]
-
-* **What it records.** Every topic, as `ros2 bag record -a` does: the run's topics are known
-  from the scenario (its vehicle names) and subscribed at start-up with the QoS the run uses
-  (`cpf_msgs_py.topics`: lockstep topics RELIABLE + VOLATILE, latched ones TRANSIENT_LOCAL);
-  every 0.5 s it looks for new topics and subscribes to them with the QoS the publishers offer
-  (RELIABLE if all publishers are reliable, TRANSIENT_LOCAL if all are transient local, as
-  rosbag2 adapts). Subscriptions are raw (CDR bytes are written as received, never
-  deserialized) and KEEP_ALL. Each message is written with log_time = the middleware's
-  receive time and publish_time = the publisher's source time (ns since the epoch); the
-  channel's `offered_qos_profiles` are the publishers' QoS at the topic's first message.
-* **Start-up handshake.** When every known topic has a matched publisher, it publishes
-  Ack{step: -1, participant: "recorder"} on /cpf/ack (once the clock's subscription is matched).
-* **End.** On RunControl DONE or ABORTED it keeps recording until no message has arrived for
-  `quiet_s` seconds (/rosout and /parameter_events do not count) and, for DONE, until the
-  status of the last step of every vehicle is in; then it closes the MCAP (summary section)
-  and metadata.yaml and exits 0. If that takes more than `finish_timeout_s` it closes anyway
-  and exits 1 naming what is missing. SIGINT / SIGTERM close a readable recording too (exit
-  130). The file is flushed every `flush_s`, so even a killed recorder leaves a recording
-  readable up to its last flush.
 """
 from __future__ import annotations
 
@@ -29,15 +12,19 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from cpf_coordination.config import ConfigError
-from cpf_msgs.msg import Ack, RunControl, VehicleStatus
+from cpf_msgs.msg import RunControl, VehicleStatus
 from cpf_msgs_py import topics
-from cpf_msgs_py.lean_node import LeanNode, run_node
 from cpf_msgs_py.yaml_dump import MessageTypeError, get_message_class
 from cpf_sim.bag import BagWriter, offered_qos_yaml
+from cpf_sim.scenario import load_run_scenario
+
+from .participant import ReadinessGate, Requirement
+from .runtime import Process, run_process
 
 CHATTY = frozenset({"/rosout", "/parameter_events"})   # do not delay the end of a recording
 
@@ -53,75 +40,67 @@ class _Topic:
     last: bytes | None = None        # status topics: the last message received
 
 
-def _qos(durability: DurabilityPolicy, reliability=ReliabilityPolicy.RELIABLE) -> QoSProfile:
-    return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000, reliability=reliability,
-                      durability=durability)
+class RecorderNode(Node):
+    """Every topic of the run into one rosbag2-layout MCAP recording."""
 
-
-class RecorderNode(LeanNode):
     def __init__(self):
-        super().__init__("recorder")
-        self.declare_parameter("output", "")
-        self.declare_parameter("scenario_file", "")
-        self.declare_parameter("base_dir", "")
-        self.declare_parameter("quiet_s", 0.5)
-        self.declare_parameter("poll_s", 0.5)
-        self.declare_parameter("flush_s", 0.5)
-        self.declare_parameter("finish_timeout_s", 30.0)
-        output = self.get_parameter("output").value
+        super().__init__("recorder", start_parameter_services=False)
+        output = self.declare_parameter("output", "").value
         if not output:
             raise ConfigError(None, "output", output, "the bag directory to create")
-        self.quiet_s = float(self.get_parameter("quiet_s").value)
-        self.finish_timeout_s = float(self.get_parameter("finish_timeout_s").value)
-        self.scenario = self._load_scenario()
+        file = self.declare_parameter("scenario_file", "").value
+        base_dir = self.declare_parameter("base_dir", "").value
+        self.quiet_s = float(self.declare_parameter("quiet_s", 0.5).value)
+        self.finish_timeout_s = float(self.declare_parameter("finish_timeout_s", 30.0).value)
+        poll_s = float(self.declare_parameter("poll_s", 0.5).value)
+        flush_s = float(self.declare_parameter("flush_s", 0.5).value)
+        self.scenario = load_run_scenario(file, base_dir) if file else None
         self.names = self.scenario.names if self.scenario is not None else []
-        custom = {"cpf.recorder": "cpf_sim.recorder_node"}
+        custom = {"cpf.recorder": "cpf_sim.ros.recorder"}
         if self.scenario is not None:
             custom["cpf.scenario"] = self.scenario.name
-            base = self.get_parameter("base_dir").value or str(
-                Path(self.get_parameter("scenario_file").value).resolve().parent)
+            base = base_dir or str(Path(file).resolve().parent)
             custom["cpf.base_dir"] = str(Path(base).resolve())
         self.writer = BagWriter(output, custom_data=custom)
         try:
-            self._setup()
+            self._setup(poll_s, flush_s)
         except BaseException:
             self.writer.close()
             raise
 
-    def _setup(self):
+    def _setup(self, poll_s: float, flush_s: float):
         self.topics: dict[str, _Topic] = {}
         self.skipped: set[str] = set()
-        self.ack_pub = self.create_publisher(Ack, topics.ACK, topics.lockstep_qos())
         latched = {topics.CONTROL, topics.SCENARIO} | {topics.path_topic(v) for v in self.names}
         self.status_topics = [topics.status_topic(v) for v in self.names]
         if self.scenario is not None:
             for name, type_name in topics.run_topics(self.names):
-                self._subscribe(name, type_name, _qos(
-                    DurabilityPolicy.TRANSIENT_LOCAL if name in latched
-                    else DurabilityPolicy.VOLATILE), known=True)
-
-        self.ready = False
+                self._subscribe(name, type_name,
+                                topics.recording_qos(latched=name in latched), known=True)
         self.final: RunControl | None = None        # the RunControl DONE / ABORTED received
         self.final_at = 0.0
         self.exit_code: int | None = None           # set when the recording is finished
         self.end_reason = ""
-        self.started = self._last_change = time.monotonic()
+        self._last_change = time.monotonic()
         self._last_count = 0
-        self._last_report = 0.0
         self.poll_topics()
-        self.create_timer(float(self.get_parameter("poll_s").value), self.poll_topics)
-        self.create_timer(float(self.get_parameter("flush_s").value), self.writer.flush)
+        self.create_timer(poll_s, self.poll_topics)
+        self.create_timer(flush_s, self.writer.flush)
         self.create_timer(0.1, self.check)
         self.get_logger().info(f"recording to {self.writer.directory} "
                                f"({len(self.topics)} known topics)")
 
-    def _load_scenario(self):
-        file = self.get_parameter("scenario_file").value
-        if not file:
-            return None
-        from cpf_sim.scenario import load_yaml, scenario_from_dict
-        base = self.get_parameter("base_dir").value or str(Path(file).resolve().parent)
-        return scenario_from_dict(load_yaml(Path(file)), file, Path(base))
+    def needed(self) -> list[Requirement]:
+        """A writer on every run topic, and the clock's Ack reader in the graph."""
+        out = [Requirement(f"a writer of {t.name}", t.sub.get_publisher_count, 1)
+               for t in self.topics.values() if t.known]
+        out.append(Requirement(f"a subscriber of {topics.ACK} (the clock)",
+                               lambda: len(self.ack_readers(others_only=True)), 1))
+        return out
+
+    def ack_readers(self, others_only: bool = False) -> list:
+        infos = self.get_subscriptions_info_by_topic(topics.ACK)
+        return [i for i in infos if not (others_only and self._is_own(i))]
 
     # -- subscriptions -----------------------------------------------------------------------
     def _subscribe(self, name: str, type_name: str, qos: QoSProfile, known: bool = False):
@@ -197,9 +176,8 @@ class RecorderNode(LeanNode):
             reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
             latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
             try:
-                self._subscribe(name, types[0], _qos(
-                    DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
-                    ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT))
+                self._subscribe(name, types[0],
+                                topics.recording_qos(latched=latched, reliable=reliable))
             except MessageTypeError as exc:
                 self.get_logger().warning(f"not recording {name}: {exc}")
                 self.skipped.add(name)
@@ -209,8 +187,6 @@ class RecorderNode(LeanNode):
     # -- handshake and end -------------------------------------------------------------------
     def check(self):
         now = time.monotonic()
-        if not self.ready:
-            self._check_ready(now)
         count = self.writer.message_count - sum(
             self.writer.counts[t.channel - 1] for n, t in self.topics.items()
             if n in CHATTY and t.channel)
@@ -232,22 +208,6 @@ class RecorderNode(LeanNode):
                 self.get_logger().warning(f"closing the recording {self.finish_timeout_s:g} s "
                                           "after the run ended although messages still arrive")
                 self._finish(0, "done" if self.final.state == RunControl.DONE else "aborted")
-
-    def _check_ready(self, now: float):
-        missing = [t.name for t in self.topics.values()
-                   if t.known and t.sub.get_publisher_count() == 0]
-        if not missing:
-            subs = self.get_subscriptions_info_by_topic(topics.ACK)
-            others = [i for i in subs if not self._is_own(i)]
-            if others and self.ack_pub.get_subscription_count() >= len(subs):
-                self.ack_pub.publish(Ack(step=topics.READY_STEP, participant=topics.RECORDER))
-                self.ready = True
-                self.get_logger().info(f"ready ({len(self.topics)} topics subscribed)")
-                return
-            missing = [f"a subscriber of {topics.ACK} (the clock)"]
-        if now - self._last_report >= 5.0 and now - self.started >= 5.0:
-            self._last_report = now
-            self.get_logger().info("waiting for publishers of: " + ", ".join(missing))
 
     def _missing_statuses(self) -> list[str]:
         if self.final is None or self.final.state != RunControl.DONE:
@@ -282,10 +242,16 @@ class RecorderNode(LeanNode):
               file=sys.stderr, flush=True)
 
 
+def make_recorder() -> Process:
+    node = RecorderNode()
+    gate = ReadinessGate(node, topics.RECORDER, node.needed(),
+                         ack_readers=lambda: len(node.ack_readers()))
+    return Process([node], node.exit_status, on_exit=node.close, extra={"gate": gate})
+
+
 def main(argv=None) -> int:
-    return run_node(RecorderNode, label="recorder", argv=argv, timeout_sec=0.1,
-                    refused=(ConfigError, FileExistsError, MessageTypeError),
-                    on_exit=RecorderNode.close)
+    return run_process(make_recorder, label="recorder", argv=argv, timeout_sec=0.1,
+                       refused=(ConfigError, FileExistsError, MessageTypeError))
 
 
 if __name__ == "__main__":

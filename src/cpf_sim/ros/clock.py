@@ -1,22 +1,10 @@
-"""The clock (simulation) node: owns sim time and the lockstep barrier; ends the run.
+"""The clock (simulation) node: owns sim time and the lockstep barrier, and ends the run.
 
-Protocol (all topics RELIABLE + KEEP_ALL, so no step is lost, merged or reordered):
- 1. every participant (the vehicles, the relay, the recorder) announces Ack{-1} when its
-    publishers and subscriptions are matched; once all have, and the Step writer has matched
-    every reader, the clock publishes /clock = 0 and Step 0;
- 2. vehicles compute step k (after their Delivery for k is in), publish their packets of k
-    and then VehicleStatus k, which acknowledges step k and announces how many packets;
- 3. the relay, holding every status k and the packets announced, publishes the Deliveries
-    for k+1 and Ack{k, sent, deliveries per vehicle};
- 4. on the relay's Ack k the clock publishes /clock = t_(k+1) and Step{k+1, inbox counts}.
-The clock advances only on acks (never on timers), so lockstep mode is deterministic and as
-fast as the slowest participant; real-time mode additionally holds each step until wall time
-reaches t / rate. After the last step, or when no ack came within `timeout` seconds, the
-clock publishes RunControl DONE or ABORTED (latched) and exits; every other node stops on it.
-The abort names the culprit: the vehicles the relay reported waiting for (RelayStats
-.waiting_for), else the relay.
+Step k+1 goes out only once every ack of step k is in (never on a timer), so lockstep mode is
+deterministic; real-time mode also paces steps to wall time. The protocol, and how an abort
+names its culprit: docs/architecture.md, "The lockstep protocol".
 
-    python -m cpf_sim.clock_node --ros-args -p scenario_file:=run/scenario.yaml \
+    python -m cpf_sim.ros.clock --ros-args -p scenario_file:=run/scenario.yaml \
         [-p mode:=lockstep|realtime] [-p rate:=1.0] [-p timeout:=10.0] [-p recorder:=true]
 """
 from __future__ import annotations
@@ -26,54 +14,43 @@ import time
 from pathlib import Path
 
 from rclpy.duration import Duration
-from rosgraph_msgs.msg import Clock
-from std_msgs.msg import String
+from rclpy.node import Node
 
 from cpf_coordination.config import ConfigError
 from cpf_msgs.msg import Ack, RelayStats, RunControl, Step
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import time_msg
-from cpf_msgs_py.lean_node import LeanNode, run_node
-from cpf_vehicle.node import load_run_scenario
+from cpf_sim.scenario import load_run_scenario
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+
+from .runtime import Process, run_process
 
 
-class ClockNode(LeanNode):
+class ClockNode(Node):
+    """Sim time and the lockstep barrier: Step k+1 only once every ack of step k is in."""
+
     def __init__(self):
-        super().__init__("clock")
-        self.declare_parameter("scenario_file", "")
-        self.declare_parameter("base_dir", "")
-        self.declare_parameter("mode", "lockstep")
-        self.declare_parameter("rate", 1.0)
-        self.declare_parameter("timeout", 10.0)
-        self.declare_parameter("startup_timeout", 60.0)
-        self.declare_parameter("recorder", True)
-        self.declare_parameter("participants", [""])   # override (bare-barrier benchmark)
-        scenario = load_run_scenario(self)
-        self.mode = self.get_parameter("mode").value
-        if self.mode not in ("lockstep", "realtime"):
-            raise ConfigError(None, "mode", self.mode, "'lockstep' or 'realtime'")
-        self.rate = float(self.get_parameter("rate").value)
-        if not self.rate > 0:
-            raise ConfigError(None, "rate", self.rate, "a real-time factor > 0")
-        self.timeout = float(self.get_parameter("timeout").value)
-        self.startup_timeout = float(self.get_parameter("startup_timeout").value)
+        super().__init__("clock", start_parameter_services=False)
+        file = self.declare_parameter("scenario_file", "").value
+        scenario = load_run_scenario(file, self.declare_parameter("base_dir", "").value)
+        self.read_pacing()
         self.dt, self.last_step = scenario.dt, scenario.n_steps - 1
-        override = [p for p in self.get_parameter("participants").value if p]
+        # participants override: the bare-barrier benchmark steps do-nothing participants
+        override = [p for p in self.declare_parameter("participants", [""]).value if p]
         self.vehicles = override or scenario.names
-        # who acks steps: the relay (for the vehicles), or each barrier participant
-        self.stepping = override or [topics.RELAY]
-        self.relay_waiting: tuple[int, list[str]] = (-1, [])   # last RelayStats waiting report
+        self.stepping = override or [topics.RELAY]     # who acks steps
         self.waiting_for = set(self.vehicles) | set(self.stepping)
-        if self.get_parameter("recorder").value:
+        if self.declare_parameter("recorder", True).value:
             self.waiting_for.add(topics.RECORDER)
-        self.ready: set[str] = set()
         # Step readers: the vehicles (or barrier participants) and the recorder; not the relay
         self.step_readers = len(self.vehicles) + (topics.RECORDER in self.waiting_for)
+        self.relay_waiting: tuple[int, list[str]] = (-1, [])   # last RelayStats waiting report
+        self.ready: set[str] = set()
         self.acks: dict[int, dict[str, Ack]] = {}
-        self.step = -1
-        self.sent_total = 0
+        self.step, self.sent_total = -1, 0
         self.result: RunControl | None = None
-        self.started = self.last_progress = time.monotonic()
+        self.started = self.last_progress = self.printed = time.monotonic()
         self.wall_start = 0.0
 
         lockstep, latched = topics.lockstep_qos(), topics.latched_qos()
@@ -83,10 +60,20 @@ class ClockNode(LeanNode):
         self.scenario_pub = self.create_publisher(String, topics.SCENARIO, latched)
         self.create_subscription(Ack, topics.ACK, self.on_ack, lockstep)
         self.create_subscription(RelayStats, topics.RELAY_STATS, self.on_relay_stats, lockstep)
-        text = Path(self.get_parameter("scenario_file").value).read_text()
-        self.scenario_pub.publish(String(data=text))
+        self.scenario_pub.publish(String(data=Path(file).read_text()))
         self.control_pub.publish(RunControl(state=RunControl.RUNNING, last_step=self.last_step))
         self.create_timer(0.25, self.watchdog)
+
+    def read_pacing(self) -> None:
+        """mode (lockstep | realtime), rate, and the step and start-up timeouts."""
+        self.mode = self.declare_parameter("mode", "lockstep").value
+        if self.mode not in ("lockstep", "realtime"):
+            raise ConfigError(None, "mode", self.mode, "'lockstep' or 'realtime'")
+        self.rate = float(self.declare_parameter("rate", 1.0).value)
+        if not self.rate > 0:
+            raise ConfigError(None, "rate", self.rate, "a real-time factor > 0")
+        self.timeout = float(self.declare_parameter("timeout", 10.0).value)
+        self.startup_timeout = float(self.declare_parameter("startup_timeout", 60.0).value)
 
     # -- the barrier -------------------------------------------------------------------------
     def on_ack(self, msg: Ack):
@@ -135,8 +122,8 @@ class ClockNode(LeanNode):
 
     def report_progress(self, k: int, every: float = 0.5):
         now = time.monotonic()
-        if k == 0 or k == self.last_step or now - getattr(self, "_printed", 0.0) >= every:
-            self._printed = now
+        if k == 0 or k == self.last_step or now - self.printed >= every:
+            self.printed = now
             print(f"progress {k} {now - self.wall_start:.6f} {self.sent_total}", flush=True)
 
     # -- ending ------------------------------------------------------------------------------
@@ -180,8 +167,13 @@ class ClockNode(LeanNode):
         return 0
 
 
+def make_clock() -> Process:
+    node = ClockNode()
+    return Process([node], node.exit_status)
+
+
 def main(argv=None) -> int:
-    return run_node(ClockNode, label="clock", argv=argv, refused=(ConfigError,))
+    return run_process(make_clock, label="clock", argv=argv, refused=(ConfigError,))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,76 @@
+"""How a node joins a lockstep run and leaves it: the readiness gate and the run's end.
+
+A writer must know its readers before the first step, or reliable delivery of the first
+messages is not guaranteed; so every participant (vehicles, relay, recorder) says it is ready,
+with Ack{READY_STEP}, only once each of its endpoints is matched. The clock starts the run when
+all have. Every participant stops when the clock's latched RunControl says DONE or ABORTED.
+"""
+from __future__ import annotations
+
+import time
+from typing import Callable, NamedTuple
+
+from rclpy.node import Node
+
+from cpf_msgs.msg import Ack, RunControl
+from cpf_msgs_py import topics
+
+__all__ = ["Requirement", "ReadinessGate", "RunEnd"]
+
+
+class Requirement(NamedTuple):
+    """`count()` must reach `need` (a number, or a callable for a moving target)."""
+
+    what: str
+    count: Callable[[], int]
+    need: int | Callable[[], int]
+
+    def met(self) -> bool:
+        return self.count() >= (self.need() if callable(self.need) else self.need)
+
+
+class ReadinessGate:
+    """Publishes Ack{READY_STEP, participant} once every requirement is met, then stays quiet.
+
+    `ack_readers`: how many readers the Ack itself must have (the clock, and the recorder when
+    the run is recorded). `ack_pub`: the node's own Ack publisher, if it has one (the ready Ack
+    then goes first on it), else the gate makes one.
+    """
+
+    def __init__(self, node: Node, participant: str, needed: list[Requirement], *,
+                 ack_readers: int | Callable[[], int], ack_pub=None, period: float = 0.05):
+        self.node, self.participant = node, participant
+        self.ack_pub = ack_pub or node.create_publisher(Ack, topics.ACK, topics.lockstep_qos())
+        self.needed = [*needed, Requirement(f"{topics.ACK} readers",
+                                            self.ack_pub.get_subscription_count, ack_readers)]
+        self.ready = False
+        self.started = self.reported = time.monotonic()
+        self.timer = node.create_timer(period, self.check)
+
+    def check(self) -> None:
+        missing = [r.what for r in self.needed if not r.met()]
+        if not missing:
+            self.timer.cancel()
+            self.ready = True
+            self.ack_pub.publish(Ack(step=topics.READY_STEP, participant=self.participant))
+            return
+        now = time.monotonic()
+        if now - self.reported >= 5.0:
+            self.reported = now
+            self.node.get_logger().info(f"not ready after {now - self.started:.0f} s; "
+                                        f"waiting for: {', '.join(missing)}")
+
+
+class RunEnd:
+    """Follows /cpf/control (latched): `exit_status()` is 0 once the run is DONE or ABORTED."""
+
+    def __init__(self, node: Node):
+        self.over = False
+        node.create_subscription(RunControl, topics.CONTROL, self.on_control,
+                                 topics.latched_qos())
+
+    def on_control(self, msg: RunControl) -> None:
+        self.over = self.over or msg.state in (RunControl.DONE, RunControl.ABORTED)
+
+    def exit_status(self) -> int | None:
+        return 0 if self.over else None

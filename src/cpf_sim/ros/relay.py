@@ -1,0 +1,176 @@
+"""The relay node: the communication medium of a run (topology, delays, loss, all seeded).
+
+It only moves data: scheduling is `cpf_coordination.links.Relay`, the very object the
+in-process runner uses. A vehicle's VehicleStatus k is its acknowledgement of step k: it comes
+after its packets of step k, and its cumulative tx + echoes say how many there are. Once the
+relay holds every status k and the packets they announce, it schedules them, publishes the
+Deliveries due at step k+1 (the senders' messages, unchanged), then Ack{k} to the clock. While
+a step waits for over a second, RelayStats.waiting_for names the vehicles it waits for.
+
+    python -m cpf_sim.ros.relay --ros-args -p scenario_file:=run/scenario.yaml
+"""
+from __future__ import annotations
+
+import sys
+import time
+from collections import Counter, defaultdict
+
+from rclpy.node import Node
+
+from cpf_coordination.config import ConfigError
+from cpf_coordination.packets import Packet
+from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RelayStats, VehicleStatus
+from cpf_msgs_py import topics
+from cpf_msgs_py.convert import packet_from, time_msg
+from cpf_sim.scenario import load_run_scenario
+
+from .participant import ReadinessGate, Requirement, RunEnd
+from .runtime import Process, run_process
+
+
+class RelayNode(Node):
+    """The medium between the vehicles, stepped by their statuses."""
+
+    def __init__(self):
+        super().__init__("relay", start_parameter_services=False)
+        scenario = load_run_scenario(self.declare_parameter("scenario_file", "").value,
+                                     self.declare_parameter("base_dir", "").value)
+        self.readers = 1 + int(self.declare_parameter("recorder", True).value)
+        self.names, self.dt = scenario.names, scenario.dt
+        self.relay = scenario.relay()
+        self.step = 0                                   # next step to close
+        self.acks: dict[int, dict[str, int]] = defaultdict(dict)   # step -> vehicle -> sent
+        self.sent_so_far = dict.fromkeys(self.names, 0)   # cumulative tx + echoes per vehicle
+        self.packets: dict[int, list[Packet]] = defaultdict(list)  # step -> packets sent
+        self.counts: Counter[tuple[int, str]] = Counter()          # (step, vehicle) -> packets
+        self.messages: dict[Packet, CoordinationPacket] = {}        # in flight: what was sent
+        self.pending: Counter[Packet] = Counter()                    # deliveries still due
+        self.malformed = 0
+        self.closed_at = None          # wall time the last step closed (None: not started)
+        self.last_stats = None
+
+        lockstep = topics.lockstep_qos()
+        self.inbox_pubs = {n: self.create_publisher(Delivery, topics.inbox_topic(n), lockstep)
+                           for n in self.names}
+        self.ack_pub = self.create_publisher(Ack, topics.ACK, lockstep)
+        self.stats_pub = self.create_publisher(RelayStats, topics.RELAY_STATS, lockstep)
+        self.packet_subs = [
+            self.create_subscription(CoordinationPacket, topics.packets_topic(n),
+                                     lambda m, n=n: self.on_packet(n, m), lockstep)
+            for n in self.names]
+        self.status_subs = [
+            self.create_subscription(VehicleStatus, topics.status_topic(n),
+                                     lambda m, n=n: self.on_status(n, m), lockstep)
+            for n in self.names]
+        self.create_timer(0.25, self.report_waiting)
+
+    def needed(self) -> list[Requirement]:
+        """Every endpoint matched: inboxes and stats read by their vehicle or the clock (and the
+        recorder), every vehicle's packets and status written."""
+        out = [Requirement(f"{topics.inbox_topic(n)} readers", p.get_subscription_count,
+                           self.readers) for n, p in self.inbox_pubs.items()]
+        out.append(Requirement(f"{topics.RELAY_STATS} readers",
+                               self.stats_pub.get_subscription_count, self.readers))
+        out += [Requirement(f"{s.topic_name} writer", s.get_publisher_count, 1)
+                for s in self.packet_subs + self.status_subs]
+        return out
+
+    def on_packet(self, vehicle: str, msg: CoordinationPacket) -> None:
+        p = packet_from(msg, self.names.index(vehicle), self.dt)
+        if p is None or msg.step < self.step:
+            self.malformed += 1      # malformed, not this topic's vehicle, or for a closed step
+            return
+        self.packets[msg.step].append(p)
+        self.messages[p] = msg
+        self.counts[(msg.step, vehicle)] += 1
+        self.try_close()
+
+    def on_status(self, vehicle: str, msg: VehicleStatus) -> None:
+        if msg.step < self.step or vehicle in self.acks[msg.step]:
+            self.malformed += 1      # a status for a step already closed, or a duplicate
+            return
+        if self.closed_at is None:
+            self.closed_at = time.monotonic()        # the run has started
+        total = msg.tx + msg.echoes
+        self.acks[msg.step][vehicle] = total - self.sent_so_far[vehicle]
+        self.sent_so_far[vehicle] = total
+        self.try_close()
+
+    def step_complete(self, k: int) -> bool:
+        acks = self.acks.get(k, {})
+        return len(acks) == len(self.names) and all(
+            self.counts[(k, n)] >= acks[n] for n in self.names)
+
+    def try_close(self) -> None:
+        """Close every step whose acks and announced packets are all in."""
+        while self.step_complete(k := self.step):
+            sent = self.packets.pop(k, [])
+            for p, _receiver, _due in self.relay.submit(k, sent):
+                self.pending[p] += 1
+            for p in sent:
+                if not self.pending[p]:          # lost or refused on every link
+                    self.messages.pop(p, None)
+            deliveries = [self.deliver(k + 1, name, packets) for name, packets in
+                          zip(self.names, self.due_per_vehicle(k + 1), strict=True)]
+            self.publish_stats(k)
+            self.ack_pub.publish(Ack(step=k, participant=topics.RELAY,
+                                     sent=sum(self.acks[k].values()), vehicles=self.names,
+                                     deliveries=deliveries))
+            self.closed_at = time.monotonic()
+            del self.acks[k]
+            for n in self.names:
+                self.counts.pop((k, n), None)
+            self.step = k + 1
+
+    def due_per_vehicle(self, step: int) -> list[list[Packet]]:
+        due = self.relay.due(step)
+        return [due.get(i, []) for i in range(len(self.names))]
+
+    def deliver(self, step: int, vehicle: str, packets: list[Packet]) -> int:
+        """Publish the Delivery of `packets` (the senders' own messages) to one inbox."""
+        if packets:
+            self.inbox_pubs[vehicle].publish(
+                Delivery(step=step, packets=[self.messages[p] for p in packets]))
+        for p in packets:
+            self.pending[p] -= 1
+            if self.pending[p] == 0:
+                del self.pending[p], self.messages[p]
+        return len(packets)
+
+    def publish_stats(self, k: int, waiting_for: list[str] | None = None) -> None:
+        """RelayStats at step 0, whenever a counter changed, and while a step waits (the last
+        one holds the run's totals; a quiet channel costs nothing per step)."""
+        c = self.relay.counters
+        counters = (c.received, c.delivered, c.lost, c.rejected + self.malformed,
+                    self.relay.in_flight)
+        if k > 0 and counters == self.last_stats and waiting_for is None:
+            return
+        self.last_stats = counters
+        stats = RelayStats(step=k, received=counters[0], delivered=counters[1],
+                           lost=counters[2], rejected=counters[3], in_flight=counters[4],
+                           waiting_for=waiting_for or [])
+        stats.header.stamp = time_msg(max(k, 0) * self.dt)
+        self.stats_pub.publish(stats)
+
+    def report_waiting(self) -> None:
+        """Name the vehicles step `self.step` still waits for, once it has waited 1 s."""
+        if self.closed_at is not None and time.monotonic() - self.closed_at > 1.0:
+            k, acks = self.step, self.acks.get(self.step, {})
+            missing = [n for n in self.names
+                       if n not in acks or self.counts[(k, n)] < acks[n]]
+            self.publish_stats(k - 1, missing)
+
+
+def make_relay() -> Process:
+    node = RelayNode()
+    ReadinessGate(node, topics.RELAY, node.needed(), ack_readers=node.readers,
+                  ack_pub=node.ack_pub)
+    return Process([node], RunEnd(node).exit_status)
+
+
+def main(argv=None) -> int:
+    return run_process(make_relay, label="relay", argv=argv, refused=(ConfigError,))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

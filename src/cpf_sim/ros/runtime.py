@@ -1,0 +1,128 @@
+"""The node runtime of a lockstep run: the loop that spins its nodes, and the one `main`.
+
+Every node process of a run (vehicle, relay, clock, recorder) is `run_process(make, ...)`:
+rclpy.init, `make()` builds the process's nodes, `LeanLoop` spins them until the process says
+it is done, `drain` waits until reliable readers hold everything published, and the exit
+status says how it ended. Why a loop of our own: docs/architecture.md, "The node runtime".
+"""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from . import rclpy_internals as internals
+
+__all__ = ["Process", "LeanLoop", "run_process", "drain"]
+
+
+@dataclass
+class Process:
+    """What one node process runs: its nodes, when it is done, and what to do at exit."""
+
+    nodes: list[Node]
+    exit_status: Callable[[], int | None]      # None while there is work; then the status
+    on_exit: Callable[[], None] | None = None  # runs in every case, before the nodes go
+    extra: dict = field(default_factory=dict)  # what tests and benchmarks may inspect
+
+
+class LeanLoop:
+    """Runs the subscription and timer callbacks of some nodes, in place of an Executor.
+
+    One rcl wait set is kept while the nodes' entities stay the same, and a ready subscription
+    is drained (every queued message, in order) before the next wait. Callbacks run in this
+    thread, one at a time, like a SingleThreadedExecutor with one callback group.
+    """
+
+    def __init__(self, nodes: list[Node]):
+        self.nodes = list(nodes)
+        self.context = self.nodes[0].context
+        self._key = None
+
+    def _prepare(self):
+        subs = [s for n in self.nodes for s in n.subscriptions]
+        timers = [t for n in self.nodes for t in n.timers if not t.is_canceled()]
+        key = tuple(id(e) for e in subs) + (None,) + tuple(id(t) for t in timers)
+        if key != self._key:
+            self._wait_set = internals.new_wait_set(self.context, len(subs), len(timers))
+            self._key, self._subs, self._timers = key, subs, timers
+            self._message_only = [internals.takes_message_only(s) for s in subs]
+        ws = self._wait_set
+        ws.clear_entities()
+        for s in subs:
+            ws.add_subscription(s.handle)
+        for t in timers:
+            ws.add_timer(t.handle)
+        return ws
+
+    def spin_once(self, timeout_sec: float) -> None:
+        if not self.context.ok():
+            raise ExternalShutdownException()
+        ws = self._prepare()
+        ws.wait(int(timeout_sec * 1e9))
+        if not self.context.ok():
+            raise ExternalShutdownException()
+        ready_timers = ws.get_ready_entities("timer")
+        ready_subs = ws.get_ready_entities("subscription")
+        for t in self._timers:
+            if t.handle.pointer in ready_timers and internals.fire_if_ready(t):
+                t.callback()
+        for s, message_only in zip(self._subs, self._message_only, strict=True):
+            if s.handle.pointer in ready_subs:
+                while (taken := internals.take(s)) is not None:
+                    if message_only:
+                        s.callback(taken[0])
+                    else:
+                        s.callback(*taken)
+
+
+def drain(nodes: list[Node], seconds: float = 5.0) -> bool:
+    """Wait until every reliable reader acknowledged what the nodes published, at most
+    `seconds`; False when a reader did not acknowledge in time.
+
+    A process that exits right after its last publish takes unacknowledged reliable samples
+    with it (the recorder, the slowest reader, would lose the run's last statuses).
+    """
+    deadline = time.monotonic() + seconds
+    acked = True
+    for node in nodes:
+        for publisher in list(node.publishers):
+            left = max(0.0, deadline - time.monotonic())
+            acked = publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and acked
+    return acked
+
+
+def run_process(make: Callable[[], Process], *, label: str, argv=None, refused: tuple = (),
+                timeout_sec: float = 0.2) -> int:
+    """The `main` of every node process of a run; returns its exit status.
+
+    A configuration error (an exception of `refused`) exits 2 with one line; Ctrl-C or SIGTERM
+    (rclpy's handlers shut the context down) exits 130; otherwise the process's own status.
+    """
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    process = None
+    try:
+        process = make()
+        loop = LeanLoop(process.nodes)
+        while (status := process.exit_status()) is None:
+            loop.spin_once(timeout_sec)
+        drain(process.nodes)
+        return status
+    except refused as exc:
+        print(f"[{label}] refused: {exc}", file=sys.stderr, flush=True)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 130
+    finally:
+        if process is not None:
+            if process.on_exit is not None:
+                process.on_exit()
+            for node in process.nodes:
+                node.destroy_node()
+        rclpy.try_shutdown()

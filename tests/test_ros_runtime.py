@@ -1,0 +1,99 @@
+"""The node runtime (cpf_sim.ros.runtime, .participant, .rclpy_internals), in this process.
+
+`LeanLoop` reaches into rclpy internals (its C extension's wait set and take calls); these
+tests run real messages and timers through it, so an rclpy upgrade that changes those
+internals fails here, loudly, rather than in a run.
+"""
+from __future__ import annotations
+
+import time
+
+import pytest
+import rclpy
+from rclpy.node import Node
+
+from cpf_msgs.msg import Ack, RunControl
+from cpf_msgs_py import topics
+from cpf_sim.ros import rclpy_internals
+from cpf_sim.ros.participant import ReadinessGate, Requirement, RunEnd
+from cpf_sim.ros.runtime import LeanLoop, drain
+from std_msgs.msg import String
+
+
+@pytest.fixture
+def context(ros_domain):
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+def spin_until(loop: LeanLoop, done, seconds: float = 10.0) -> bool:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        if done():
+            return True
+        loop.spin_once(0.05)
+    return done()
+
+
+def test_the_rclpy_internals_are_where_the_loop_expects_them():
+    assert rclpy_internals.check() == []
+
+
+def test_lean_loop_delivers_every_message_in_order_to_every_kind_of_callback(context):
+    pub_node = Node("lean_pub", context=context, start_parameter_services=False)
+    sub_node = Node("lean_sub", context=context, start_parameter_services=False)
+    plain, with_info, raw, ticks = [], [], [], []
+    qos = topics.lockstep_qos()
+    pub = pub_node.create_publisher(String, "/lean/test", qos)
+    sub_node.create_subscription(String, "/lean/test", lambda m: plain.append(m.data), qos)
+    sub_node.create_subscription(String, "/lean/test",
+                                 lambda m, info: with_info.append((m.data, info)), qos)
+    sub_node.create_subscription(String, "/lean/test", lambda b: raw.append(b), qos, raw=True)
+    timer = sub_node.create_timer(0.02, lambda: ticks.append(time.monotonic()))
+    loop = LeanLoop([pub_node, sub_node])                  # several nodes, one loop
+    assert spin_until(loop, lambda: pub.get_subscription_count() == 3)
+    sent = [f"m{i}" for i in range(50)]
+    for text in sent:
+        pub.publish(String(data=text))
+    assert spin_until(loop, lambda: len(plain) == len(with_info) == len(raw) == len(sent))
+    assert plain == sent and [m for m, _ in with_info] == sent
+    assert all(info["source_timestamp"] > 0 for _, info in with_info)
+    assert all(isinstance(b, bytes) and b.endswith(b"\x00") for b in raw)
+    assert spin_until(loop, lambda: len(ticks) >= 2)
+    timer.cancel()                                          # a cancelled timer stays quiet
+    n = len(ticks)
+    for _ in range(10):
+        loop.spin_once(0.02)
+    assert len(ticks) == n
+    assert drain([pub_node], seconds=2.0)
+
+
+def test_readiness_gate_announces_once_when_every_requirement_is_met(context):
+    node = Node("gate_node", context=context, start_parameter_services=False)
+    listener = Node("gate_listener", context=context, start_parameter_services=False)
+    acks = []
+    listener.create_subscription(Ack, topics.ACK, acks.append, topics.lockstep_qos())
+    switch = {"on": False}
+    gate = ReadinessGate(node, "auv7", [Requirement("the switch", lambda: switch["on"], 1)],
+                         ack_readers=1)
+    loop = LeanLoop([node, listener])
+    spin_until(loop, lambda: False, seconds=0.5)
+    assert not gate.ready and acks == []                    # the switch is off
+    switch["on"] = True
+    assert spin_until(loop, lambda: len(acks) == 1)
+    spin_until(loop, lambda: False, seconds=0.3)
+    assert gate.ready and len(acks) == 1
+    assert (acks[0].step, acks[0].participant) == (topics.READY_STEP, "auv7")
+
+
+def test_run_end_follows_the_latched_run_state(context):
+    clock = Node("end_clock", context=context, start_parameter_services=False)
+    node = Node("end_node", context=context, start_parameter_services=False)
+    control = clock.create_publisher(RunControl, topics.CONTROL, topics.latched_qos())
+    control.publish(RunControl(state=RunControl.DONE, last_step=9))   # before it subscribes
+    end = RunEnd(node)
+    loop = LeanLoop([clock, node])
+    assert end.exit_status() is None
+    assert spin_until(loop, lambda: end.exit_status() == 0)
