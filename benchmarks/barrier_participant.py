@@ -1,9 +1,9 @@
 """A participant of the bare lockstep barrier: acks every Step at once (benchmark only)."""
 import sys
 
+from cpf_msgs.msg import Ack, Step
 from rclpy.node import Node
 
-from cpf_msgs.msg import Ack, Step
 from cpf_msgs_py import topics
 from cpf_sim.ros.participant import ReadinessGate, Requirement, RunEnd
 from cpf_sim.ros.runtime import Process, run_process

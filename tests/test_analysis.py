@@ -8,8 +8,13 @@ import numpy as np
 import pytest
 
 from cpf_sim import analysis
-from cpf_sim.analysis import (communication_signal, coordination_error, pf_error_total,
-                              summarize, write_summary)
+from cpf_sim.analysis import (
+    communication_signal,
+    coordination_error,
+    pf_error_total,
+    summarize,
+    write_summary,
+)
 from cpf_sim.series import COUNTER_FIELDS, PACKET_DTYPE, SCALAR_FIELDS, RunSeries
 
 SPEC_TOP = ["scenario", "mode", "seed", "t_final", "dt", "wall_s", "rtf", "tx_total",

@@ -9,8 +9,14 @@ from cpf_coordination.communication import CommunicationLogic, DelayProtocol, sw
 from cpf_coordination.estimators import EstimatorModel, Trigger, estimate_from
 from cpf_coordination.graph import Graph, GraphError
 from cpf_coordination.laws import neighbour_rule, second_order_rule
-from cpf_coordination.links import (ConstantDelay, LinkModel, NoDelay, Relay, SinusoidDelay,
-                                    delivery_step)
+from cpf_coordination.links import (
+    ConstantDelay,
+    LinkModel,
+    NoDelay,
+    Relay,
+    SinusoidDelay,
+    delivery_step,
+)
 from cpf_coordination.packets import BROADCAST, Kind, Packet
 
 
@@ -221,7 +227,8 @@ def test_delayed_switch_is_simultaneous_at_agreed_instant():
 
 def test_delayed_time_varying_delays_stay_synchronized_and_bounded():
     dt = 0.05
-    delays = {(0, 1): SinusoidDelay(0.3, 0.05, 7.0, 0.0), (1, 0): SinusoidDelay(0.25, 0.05, 5.0, 1.0)}
+    delays = {(0, 1): SinusoidDelay(0.3, 0.05, 7.0, 0.0),
+              (1, 0): SinusoidDelay(0.25, 0.05, 5.0, 1.0)}
     links = LinkModel(Graph.from_edges(2, [(0, 1)]), dt, delays)
     tau_bar = links.asymmetry_bound(0, 1) + dt
     a, b, rec = run_pair(delays, tau_bar=tau_bar, steps=1500, dt=dt)

@@ -80,7 +80,7 @@ def test_recording_decodes_with_two_implementations(run_dir):
     with open(mcap_file, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         profile = reader.get_header().profile
-        for schema, channel, message, decoded in reader.iter_decoded_messages():
+        for schema, channel, _message, decoded in reader.iter_decoded_messages():
             assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
             assert "offered_qos_profiles" in channel.metadata
             if channel.topic.endswith("/packets") and decoded.kind == 0:
@@ -192,6 +192,7 @@ def test_stray_packets_are_rejected_counted_and_change_nothing(run_dir):
     of an unknown kind. The relay rejects and counts every one, no node crashes, and the run
     (analysed from its recording, which holds the stray packets too) is the in-process run."""
     import re
+
     from cpf_sim.bag import decode
     t_final = 30.0          # 15 s of wall time at --rate 2
     proc = subprocess.Popen([sys.executable, "-m", "cpf_sim.run", "scenarios/paper_auv3.yaml",

@@ -11,19 +11,27 @@ import textwrap
 
 import numpy as np
 import pytest
-
-from cpf_coordination.packets import BROADCAST, Kind, Packet
-from cpf_vehicle.status import VehicleStatus
-
-from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from cpf_msgs.msg import Ack, CoordinationPacket, RelayStats, RunControl, Step  # noqa: E402
 from cpf_msgs.msg import VehicleStatus as VehicleStatusMsg  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 
+from cpf_coordination.packets import BROADCAST, Kind, Packet
 from cpf_msgs_py import convert  # noqa: E402
-from cpf_msgs_py.schema import (DELIMITER, MessageDefinitionNotFound, find_msg_file,  # noqa: E402
-                                ros2msg_schema, type_description_hash)
-from cpf_msgs_py.yaml_dump import (MessageTypeError, get_message_class,  # noqa: E402
-                                   message_to_csv, message_to_ordereddict, message_to_yaml)
+from cpf_msgs_py.schema import (  # noqa: E402
+    DELIMITER,
+    MessageDefinitionNotFound,
+    find_msg_file,
+    ros2msg_schema,
+    type_description_hash,
+)
+from cpf_msgs_py.yaml_dump import (  # noqa: E402
+    MessageTypeError,
+    get_message_class,
+    message_to_csv,
+    message_to_ordereddict,
+    message_to_yaml,
+)
+from cpf_vehicle.status import VehicleStatus
 
 
 def bits(x: float) -> bytes:

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from cpf_coordination.estimators import estimate_from
-from cpf_coordination.packets import BROADCAST, Kind
+from cpf_coordination.packets import Kind
 from cpf_sim.analysis import coordination_error, summarize
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import SCENARIO_DIR, load_scenario

@@ -10,14 +10,14 @@ import time
 
 import pytest
 import rclpy
-from rclpy.node import Node
-
 from cpf_msgs.msg import Ack, RunControl
+from rclpy.node import Node
+from std_msgs.msg import String
+
 from cpf_msgs_py import topics
 from cpf_sim.ros import rclpy_internals
 from cpf_sim.ros.participant import ReadinessGate, Requirement, RunEnd
 from cpf_sim.ros.runtime import LeanLoop, drain
-from std_msgs.msg import String
 
 
 @pytest.fixture

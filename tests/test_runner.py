@@ -56,9 +56,9 @@ FULL_INFO = ["communication.c=1.0e+300", "communication.c_dot=1.0e+300",
 @pytest.mark.parametrize("gains", [None, (0.1, 0.25, 0.15, 0.2)], ids=["uniform_k", "per_agent_k"])
 def test_disagreement_decays_at_the_rate_of_the_discrete_map(gains):
     """gamma_{k+1} = gamma_k + dt (v_r 1 - K L gamma_hat_k), gamma_hat_k = gamma_k (sent at k-1,
-    exactly predicted by the `reference` model; tracking law: omega_bar = 0, no override).  The disagreement
-    xi = P gamma (P the projection onto the complement of 1) obeys xi_{k+1} = P M xi_k with
-    M = I - dt K L, so |xi| decays as the largest |eigenvalue| of M off the consensus mode,
+    exactly predicted by the `reference` model; tracking law: omega_bar = 0, no override).
+    The disagreement xi = P gamma (P the projection onto the complement of 1) obeys
+    xi_{k+1} = P M xi_k with M = I - dt K L, so |xi| decays as the largest |eigenvalue| of M off the consensus mode,
     1 - dt mu_2 (mu_2 the smallest non-zero eigenvalue of K L), i.e. exp(-mu_2 t) to first order."""
     sets = list(FULL_INFO)
     if gains:
@@ -387,7 +387,7 @@ def test_lost_echo_is_resent_at_the_timeout_and_resynchronizes():
         gamma0 = t + (0.5 if k == 10 else 0.0)
         out = []
         for me in (a, b):
-            for due, p in [q for q in queue if q[0] == k and q[1].receiver == me.me]:
+            for _due, p in [q for q in queue if q[0] == k and q[1].receiver == me.me]:
                 out += me.receive(t, p)
         out += a.step(t, gamma0, 1.0, 1.0, 0.0, 0.0)
         out += b.step(t, t, 1.0, 1.0, 0.0, 0.0)
@@ -451,13 +451,13 @@ def test_rejected_packets_are_counted_and_change_nothing():
     good = dict(stamp=t - dt, receiver=BROADCAST, kind=Kind.DATA, gamma=0.3, gamma_dot=0.1,
                 v_r=0.1)
     bad = [
-        Packet(sender=2, sequence=1, **good),                              # a2 is not a0's neighbour
+        Packet(sender=2, sequence=1, **good),                         # a2: not a0's neighbour
         Packet(sender=7, sequence=1, **good),                              # no such agent
         Packet(sender=1, sequence=1, **{**good, "gamma": math.nan}),       # NaN
         Packet(sender=1, sequence=2, **{**good, "v_r": math.inf}),         # inf
         Packet(sender=1, sequence=3, **{**good, "receiver": 3}),           # addressed to a3
         Packet(sender=1, sequence=4, **{**good, "stamp": t + dt}),         # from the future
-        Packet(sender=1, sequence=0, **good),                              # not newer than the prior
+        Packet(sender=1, sequence=0, **good),                         # not newer than the prior
         Packet(sender=3, sequence=1, **{**good, "kind": Kind.ECHO}),       # echo without delay
         Packet(sender=3, sequence=1, **{**good, "kind": 7}),               # unknown kind
     ]
@@ -485,7 +485,7 @@ def test_rejected_packets_delayed_protocol():
     t = k * dt
     base = dict(stamp=t - dt, kind=Kind.DATA, gamma=0.3, gamma_dot=0.1, v_r=0.1)
     bad = [
-        Packet(sender=1, receiver=BROADCAST, sequence=1, **base),          # delayed links are unicast
+        Packet(sender=1, receiver=BROADCAST, sequence=1, **base),     # delayed links: unicast
         Packet(sender=1, receiver=0, sequence=99, **{**base, "kind": Kind.ECHO,
                                                       "echoed_delay": 0.2, "data_stamp": 0.0}),
         Packet(sender=1, receiver=0, sequence=2, **{**base, "kind": Kind.ECHO,

@@ -56,7 +56,8 @@ BAD = [
     ("typo_top_level", RING, lambda d: d.update(widows=d.pop("windows")),
      "widows", "{'settle'", "no such key here"),
     ("typo_in_section", RING, lambda d: d["communication"].update(estimater="last_rate"),
-     "communication.estimater", "'last_rate'", "no such key here (known keys: c, c_dot, estimator)"),
+     "communication.estimater", "'last_rate'",
+     "no such key here (known keys: c, c_dot, estimator)"),
     ("typo_in_agent", RING, lambda d: d["agents"][1]["controller"].update(k_1=2.0),
      "agents[1].controller.k_1", "2.0", "no such key here"),
     ("unknown_estimator_model", RING, _set(["communication", "estimator"], "kalman"),
@@ -73,7 +74,8 @@ BAD = [
      "links.tau_bar", "0.3", ">= 0.37: link a0-a3 allows delay asymmetry 0.35 s"),
     ("tau_bar_missing", DELAY, lambda d: d["links"].pop("tau_bar"),
      "links.tau_bar", "<missing>", "this key is required"),
-    ("unknown_direction", DELAY, lambda d: d["links"]["directed"].update({"a0->a2": {"model": "none"}}),
+    ("unknown_direction", DELAY,
+     lambda d: d["links"]["directed"].update({"a0->a2": {"model": "none"}}),
      "links.directed.a0->a2", "{'model': 'none'}", "a direction of a link of the graph"),
     ("unknown_agent_model", RING, lambda d: d["agents"][3].update(model="hovercraft"),
      "agents[3].model", "'hovercraft'", "one of 'strict_feedback', 'auv'"),
@@ -199,7 +201,8 @@ def test_windows_are_clipped_only_by_a_shortened_run(write):
     ("links.tau_bar", "links.tau_bar", "'links.tau_bar'", "--set KEY=VALUE"),
     ("dt.x=1", "dt.x", "0.02", "a mapping or list to set a key in"),
     ("dt=[0.02", "dt", "'[0.02'", "a YAML value after '='"),
-    ("formation={[a0]: 1}", "formation", "'{[a0]: 1}'", "a YAML value after '=' (found unhashable key)"),
+    ("formation={[a0]: 1}", "formation", "'{[a0]: 1}'",
+     "a YAML value after '=' (found unhashable key)"),
 ])
 def test_bad_set_is_refused(assignment, key, value, expected, capsys, tmp_path):
     err = _refused([str(RING), "--set", assignment], capsys, tmp_path)

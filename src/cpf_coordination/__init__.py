@@ -1,1 +1,2 @@
-"""Coordination core of cpf: graph, laws, estimators, trigger, communication logic, links (ROS-free)."""
+"""Coordination core of cpf (ROS-free): graph, laws, estimators, trigger, communication
+logic, links."""

@@ -185,7 +185,8 @@ class CommunicationLogic:
                 continue
             if out.switch_at is not None and out.switch_at <= t + TIME_TOL:
                 link.internal, link.outstanding = out.estimate, None
-            elif out.switch_at is None and t >= out.packet.stamp + self.delay.echo_timeout - TIME_TOL:
+            elif (out.switch_at is None
+                  and t >= out.packet.stamp + self.delay.echo_timeout - TIME_TOL):
                 # echo lost (or data lost): transmit afresh at this step (SPEC D5). If only the
                 # echo was lost the receiver has already switched to the unacknowledged packet
                 # while this internal estimator has not: waiting for S_i >= 1 would leave the

@@ -58,7 +58,8 @@ class Section:
                nonnegative: bool = False, minimum: float | None = None,
                maximum: float | None = None) -> float:
         value = self.raw(name, default)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if (isinstance(value, bool) or not isinstance(value, (int, float))
+                or not math.isfinite(value)):
             raise self.error(name, value, "a finite number")
         value = float(value)
         if positive and not value > 0:

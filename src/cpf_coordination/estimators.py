@@ -48,7 +48,8 @@ def estimate_from(model: EstimatorModel, relative_degree: int, packet: Packet) -
 
 @dataclass(frozen=True)
 class Trigger:
-    """Communication index S = c gamma_tilde^2 + c_dot gamma_tilde_dot^2 (SPEC D3); fire at S >= 1."""
+    """Communication index S = c gamma_tilde^2 + c_dot gamma_tilde_dot^2 (SPEC D3); fire at
+    S >= 1."""
 
     c: float
     c_dot: float = 0.0

@@ -15,7 +15,8 @@ def neighbour_rule(k: float, gamma: float, gamma_hat: Sequence[float]) -> float:
 
 def second_order_rule(k: float, k2: float, v_r: float, gamma: float, gamma_dot: float,
                       gamma_hat: Sequence[float], gamma_hat_dot: Sequence[float]) -> float:
-    """Eq. (25): v_tilde_i = -k_i sum_j (gd_i - gd_hat_j) - k2_i (gd_i - v_r + k_i sum_j (g_i - g_hat_j)).
+    """Eq. (25):
+    v_tilde_i = -k_i sum_j (gd_i - gd_hat_j) - k2_i (gd_i - v_r + k_i sum_j (g_i - g_hat_j)).
 
     For a linear double integrator gamma'' = v_tilde the disagreement modes of an eigenvalue
     lam of L have poles -k2 and -k*lam (the characteristic polynomial factors as

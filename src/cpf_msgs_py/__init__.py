@@ -6,7 +6,8 @@ package `cpf_msgs` (`from cpf_msgs.msg import CoordinationPacket`).
 
 Modules (each imports rclpy-generated code lazily, so importing this package needs no ROS):
 
-- `convert`:   ROS-free dataclasses (Packet, VehicleStatus) <-> cpf_msgs / nav_msgs messages
+- `convert`:   ROS-free dataclasses (Packet, vehicle statuses) <-> cpf_msgs / nav_msgs messages
+- `topics`:    the run's topic names and QoS profiles
 - `yaml_dump`: `ros2 topic echo`-shaped YAML / CSV of any message, message class lookup
 - `schema`:    the MCAP / rosbag2 `ros2msg` schema text of a message type
 """

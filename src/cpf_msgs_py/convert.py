@@ -34,7 +34,7 @@ _NS = 1_000_000_000
 
 def time_msg(t: float):
     """Sim time `t` (s) -> builtin_interfaces/Time, rounded to the nearest nanosecond."""
-    from builtin_interfaces.msg import Time
+    from builtin_interfaces.msg import Time  # lazy: no ROS at import
 
     t = float(t)
     if not math.isfinite(t):
@@ -66,7 +66,7 @@ def packet_to_msg(packet: Packet, step: int, frame_id: str = ""):
     header.stamp = packet.stamp rounded to ns (for viewers and `ros2 topic echo`); the exact
     send time travels as `step` (see the module docstring).
     """
-    from cpf_msgs.msg import CoordinationPacket
+    from cpf_msgs.msg import CoordinationPacket  # lazy: no ROS at import
 
     m = CoordinationPacket()
     m.header.stamp = time_msg(packet.stamp)
@@ -127,13 +127,13 @@ def packet_from(msg, sender: int, dt: float) -> Packet | None:
 
 def _vec3(target, values, names=("x", "y", "z")) -> None:
     v = np.asarray(values, dtype=float).reshape(3)
-    for name, x in zip(names, v):
+    for name, x in zip(names, v, strict=True):
         setattr(target, name, float(x))
 
 
 def status_to_msg(status, name: str, frame_id: str = "world"):
     """A vehicle status -> cpf_msgs/VehicleStatus (header.stamp = status.t rounded to ns)."""
-    from cpf_msgs.msg import VehicleStatus as VehicleStatusMsg
+    from cpf_msgs.msg import VehicleStatus as VehicleStatusMsg  # lazy: no ROS at import
 
     m = VehicleStatusMsg()
     m.header.stamp = time_msg(status.t)
@@ -218,7 +218,7 @@ def odometry_from_status(status, name: str | None = None,
     velocities, i.e. in `child_frame_id` (default '<name>/base_link', or
     'vehicle<i>/base_link' without a name), as Odometry prescribes. Covariances are zero.
     """
-    from nav_msgs.msg import Odometry
+    from nav_msgs.msg import Odometry  # lazy: no ROS at import
 
     if child_frame_id is None:
         child_frame_id = f"{name if name else f'vehicle{status.vehicle}'}/base_link"
@@ -240,7 +240,7 @@ def path_msg(points: Any, stamp, frame_id: str = "world"):
 
     `stamp`: sim time in seconds or a builtin_interfaces/Time.
     """
-    from geometry_msgs.msg import PoseStamped
+    from geometry_msgs.msg import PoseStamped  # lazy: no ROS at import
     from nav_msgs.msg import Path
 
     pts = np.asarray(points, dtype=float)

@@ -74,7 +74,7 @@ def get_message_class(type_name: str):
 
 
 def _type_name(value_type) -> str:
-    from rosidl_parser import definition as d
+    from rosidl_parser import definition as d  # lazy: no ROS at import
 
     if isinstance(value_type, d.BasicType):
         return value_type.typename
@@ -90,7 +90,7 @@ def _type_name(value_type) -> str:
 
 
 def _abbreviate_array(value, field_type) -> str:
-    from rosidl_parser import definition as d
+    from rosidl_parser import definition as d  # lazy: no ROS at import
 
     name = _type_name(field_type.value_type)
     if isinstance(field_type, d.Array):
@@ -147,7 +147,8 @@ def message_to_ordereddict(msg: Any, truncate_length: int | None = None, no_arr:
                            no_str: bool = False) -> OrderedDict:
     """A message as an OrderedDict of plain Python values, fields in .msg order."""
     d = OrderedDict()
-    for field_name, field_type in zip(msg.get_fields_and_field_types().keys(), msg.SLOT_TYPES):
+    for field_name, field_type in zip(msg.get_fields_and_field_types().keys(), msg.SLOT_TYPES,
+                                      strict=True):
         d[field_name] = _convert_value(getattr(msg, field_name, None), field_type=field_type,
                                        truncate_length=truncate_length, no_arr=no_arr,
                                        no_str=no_str)
@@ -206,7 +207,8 @@ def message_to_csv(msg: Any, truncate_length: int | None = None, no_arr: bool = 
         return r
 
     result = ""
-    for field_name, field_type in zip(msg.get_fields_and_field_types().keys(), msg.SLOT_TYPES):
+    for field_name, field_type in zip(msg.get_fields_and_field_types().keys(), msg.SLOT_TYPES,
+                                      strict=True):
         if result:
             result += ","
         result += to_string(getattr(msg, field_name), field_type)

@@ -53,7 +53,8 @@ def _check_edges(edges: Sequence[tuple[int, int]], n: int) -> list[tuple[int, in
     for e in edges:
         i, j = (int(e[0]), int(e[1]))
         if not (0 <= i < n and 0 <= j < n) or i == j:
-            raise ValueError(f"edge {tuple(e)} is not a pair of distinct vehicle indices in 0..{n - 1}")
+            raise ValueError(f"edge {tuple(e)} is not a pair of distinct vehicle indices in "
+                             f"0..{n - 1}")
         out.append((i, j))
     return out
 

@@ -36,8 +36,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-from cpf_sim.analysis import (DATA, ECHO, communication_signal, coordination_error,  # noqa: E402
-                              pf_error_total)
+from cpf_sim.analysis import DATA, ECHO, communication_signal, coordination_error, pf_error_total  # noqa: E402
 from cpf_sim.series import RunSeries  # noqa: E402
 
 DPI = 100
@@ -82,7 +81,7 @@ def _envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_LINE_POINTS):
     n_buckets = max_points // 2
     edges = np.linspace(0, k, n_buckets + 1).astype(np.int64)
     idx = []
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
         if b <= a:
             continue
         seg = y[a:b]

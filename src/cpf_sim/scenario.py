@@ -13,11 +13,18 @@ from pathlib import Path
 import numpy as np
 
 from cpf_coordination.communication import CommunicationLogic, DelayProtocol
-from cpf_coordination.config import ConfigError, Section
+from cpf_coordination.config import Section
 from cpf_coordination.estimators import EstimatorModel, Trigger
 from cpf_coordination.graph import Graph
-from cpf_coordination.links import (ConstantDelay, DelayModel, LinkModel, NoDelay, Relay,
-                                    SinusoidDelay, UniformDelay)
+from cpf_coordination.links import (
+    ConstantDelay,
+    DelayModel,
+    LinkModel,
+    NoDelay,
+    Relay,
+    SinusoidDelay,
+    UniformDelay,
+)
 from cpf_coordination.packets import Kind, Packet
 from cpf_vehicle.agent import Agent, StepInput
 from cpf_vehicle.models import agent_from_config

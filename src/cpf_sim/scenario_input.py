@@ -19,7 +19,8 @@ def load_yaml(path: Path) -> dict:
     try:
         text = Path(path).read_text()
     except OSError as exc:
-        raise ConfigError(str(path), "", None, f"a readable scenario file ({exc.strerror})") from None
+        raise ConfigError(str(path), "", None,
+                          f"a readable scenario file ({exc.strerror})") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:

@@ -13,16 +13,16 @@ import sys
 import time
 from pathlib import Path
 
+from cpf_msgs.msg import Ack, RelayStats, RunControl, Step
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 
 from cpf_coordination.config import ConfigError
-from cpf_msgs.msg import Ack, RelayStats, RunControl, Step
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import time_msg
 from cpf_sim.scenario import load_run_scenario
-from rosgraph_msgs.msg import Clock
-from std_msgs.msg import String
 
 from .runtime import Process, run_process
 
@@ -94,7 +94,7 @@ class ClockNode(Node):
                 return
             relay = acks.get(topics.RELAY)
             if relay is not None:
-                counts = dict(zip(relay.vehicles, relay.deliveries))
+                counts = dict(zip(relay.vehicles, relay.deliveries, strict=True))
                 inbox = [counts.get(v, 0) for v in self.vehicles]
             else:
                 inbox = [0] * len(self.vehicles)

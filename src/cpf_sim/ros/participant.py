@@ -10,9 +10,9 @@ from __future__ import annotations
 import time
 from typing import Callable, NamedTuple
 
+from cpf_msgs.msg import Ack, RunControl
 from rclpy.node import Node
 
-from cpf_msgs.msg import Ack, RunControl
 from cpf_msgs_py import topics
 
 __all__ = ["Requirement", "ReadinessGate", "RunEnd"]

@@ -12,12 +12,12 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from cpf_msgs.msg import RunControl, VehicleStatus
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from cpf_coordination.config import ConfigError
-from cpf_msgs.msg import RunControl, VehicleStatus
 from cpf_msgs_py import topics
 from cpf_msgs_py.yaml_dump import MessageTypeError, get_message_class
 from cpf_sim.bag import BagWriter, offered_qos_yaml

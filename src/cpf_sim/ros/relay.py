@@ -15,11 +15,11 @@ import sys
 import time
 from collections import Counter, defaultdict
 
+from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RelayStats, VehicleStatus
 from rclpy.node import Node
 
 from cpf_coordination.config import ConfigError
 from cpf_coordination.packets import Packet
-from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RelayStats, VehicleStatus
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import packet_from, time_msg
 from cpf_sim.scenario import load_run_scenario

@@ -10,11 +10,11 @@ import sys
 import numpy as np
 
 from cpf_coordination.config import ConfigError
+from cpf_sim.scenario import load_run_scenario
 from cpf_vehicle.ros.vehicle_node import VehicleNode, VehicleSetup
 
 from .participant import ReadinessGate, Requirement, RunEnd
 from .runtime import Process, run_process
-from cpf_sim.scenario import load_run_scenario
 
 PATH_SAMPLES = 400          # points of the desired path published for viewers
 

@@ -11,14 +11,19 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from cpf_msgs.msg import CoordinationPacket, Delivery, Step, VehicleStatus
+from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 
-from cpf_msgs.msg import CoordinationPacket, Delivery, Step, VehicleStatus
 from cpf_msgs_py import topics
-from cpf_msgs_py.convert import (msg_to_packet, odometry_from_status, packet_to_msg, path_msg,
-                                 status_to_msg)
+from cpf_msgs_py.convert import (
+    msg_to_packet,
+    odometry_from_status,
+    packet_to_msg,
+    path_msg,
+    status_to_msg,
+)
 from cpf_vehicle.runtime import VehicleRuntime
-from nav_msgs.msg import Odometry, Path
 
 __all__ = ["VehicleSetup", "VehicleNode"]
 
