@@ -59,7 +59,8 @@ def test_disagreement_decays_at_the_rate_of_the_discrete_map(gains):
     exactly predicted by the `reference` model; tracking law: omega_bar = 0, no override).
     The disagreement xi = P gamma (P the projection onto the complement of 1) obeys
     xi_{k+1} = P M xi_k with M = I - dt K L, so |xi| decays as the largest |eigenvalue| of M
-    off the consensus mode, 1 - dt mu_2 (mu_2 the smallest non-zero eigenvalue of K L), i.e. exp(-mu_2 t) to first order."""
+    off the consensus mode, 1 - dt mu_2 (mu_2 the smallest non-zero eigenvalue of K L), i.e.
+    exp(-mu_2 t) to first order."""
     sets = list(FULL_INFO)
     if gains:
         sets += [f"agents.a{i}.coordination={{k: {k}}}" for i, k in enumerate(gains)]
