@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from cpf_coordination.communication import CommunicationLogic, DelayProtocol, switch_time
-from cpf_coordination.estimators import EstimatorModel, Trigger, estimate_from
+from cpf_coordination.communication import CommunicationLogic
+from cpf_coordination.delay_protocol import DelayProtocol, switch_time
+from cpf_coordination.estimators import EstimatorModel, estimate_from
 from cpf_coordination.graph import Graph, GraphError
 from cpf_coordination.laws import neighbour_rule, second_order_rule
 from cpf_coordination.links import (
@@ -18,6 +19,7 @@ from cpf_coordination.links import (
     delivery_step,
 )
 from cpf_coordination.packets import BROADCAST, Kind, Packet
+from cpf_coordination.triggers import FixedThreshold, TriggerInput
 
 
 def ring(n):
@@ -92,20 +94,26 @@ def test_estimator_models():
     assert estimate_from(EstimatorModel.REFERENCE, 1, p).at(4.0) == pytest.approx(5.0 + 2 * 0.85)
     assert estimate_from(EstimatorModel.REFERENCE, 2, p).at(4.0) == pytest.approx(5.0 + 2 * 1.0)
     assert estimate_from(EstimatorModel.LAST_RATE, 2, p).at(4.0) == pytest.approx(5.0 + 2 * 0.1)
-    tr = Trigger(c=4.0, c_dot=1.0)
-    assert tr.bound == 0.5
-    assert tr.index(0.5, 0.0) == pytest.approx(1.0)
-    assert tr.index(0.1, 0.5) == pytest.approx(4 * 0.01 + 0.25)
+    tr = FixedThreshold(c=4.0, c_dot=1.0)
+    assert tr.threshold(3.0, 0.0) == 0.5
+    assert tr.index(TriggerInput(0.0, 0.5, 0.0, 0.0, 0.0)) == pytest.approx(1.0)
+    assert tr.index(TriggerInput(0.0, 0.1, 0.5, 0.0, 0.0)) == pytest.approx(4 * 0.01 + 0.25)
 
 
 # -- the communication state machine ---------------------------------------------------------
+def step(logic, t, *state, **named):
+    """One step of an agent without neighbours' influence: switches due, then the trigger."""
+    logic.advance(t)
+    return logic.transmit(t, *state, **named)
+
+
 def priors(n, v_r=1.0):
     return {i: data(0.0, i, 0, v_r=v_r) for i in range(n)}
 
 
 def logic(me, neighbours, n, c=4.0, delay=None, rd=1):
     return CommunicationLogic(me, neighbours, model=EstimatorModel.REFERENCE, relative_degree=rd,
-                              trigger=Trigger(c), priors=priors(n), delay=delay)
+                              trigger=FixedThreshold(c), priors=priors(n), delay=delay)
 
 
 def test_broadcast_trigger_bound_and_reset():
@@ -114,7 +122,7 @@ def test_broadcast_trigger_bound_and_reset():
     sent_at = []
     for k in range(100):
         t = 0.1 * k
-        sent = a.step(t, gamma=0.0, gamma_dot=0.0, v_r=1.0, v_tilde=-1.0, omega_bar=0.0)
+        sent = step(a, t, gamma=0.0, gamma_dot=0.0, v_r=1.0, v_tilde=-1.0, omega_bar=0.0)
         r = a.report(t, 0.0, 0.0)
         assert r.error <= 0.5 + 1e-12                       # invariant (10)
         if sent:
@@ -132,7 +140,7 @@ def test_broadcast_receiver_copy_equals_sender_internal():
     for k in range(200):
         t = 0.05 * k
         gamma += 0.05 * 0.3                                 # slower than predicted
-        for p in a.step(t, gamma, 0.3, 1.0, 0.0, 0.0):      # predicted rate 1.0: drifts
+        for p in step(a, t, gamma, 0.3, 1.0, 0.0, 0.0):      # predicted rate 1.0: drifts
             assert b.receive(t + 0.05, p) == []             # delivered next step
         # after delivery the copy equals the internal estimator exactly, at any time
         if a.tx:
@@ -168,7 +176,7 @@ def test_lost_broadcast_resynchronizes_at_next_delivered_packet():
     for k in range(400):
         t = 0.05 * k
         gamma += 0.05 * 0.2
-        packets += [(t, p) for p in a.step(t, gamma, 0.2, 1.0, 0.0, 0.0)]
+        packets += [(t, p) for p in step(a, t, gamma, 0.2, 1.0, 0.0, 0.0)]
     assert len(packets) >= 3
     t1, p1 = packets[0]             # packets[1] is lost
     b.receive(t1 + 0.05, p1)
@@ -197,8 +205,8 @@ def run_pair(delays, tau_bar, steps, dt=0.05, lose=lambda k, p: False, drift=0.4
         for agent in (a, b):
             for p in inbox.get(agent.me, []):
                 out += agent.receive(t, p)
-        out += a.step(t, gamma, drift, 1.0, 0.0, 0.0)
-        out += b.step(t, 1.0 * t, 1.0, 1.0, 0.0, 0.0)
+        out += step(a, t, gamma, drift, 1.0, 0.0, 0.0)
+        out += step(b, t, 1.0 * t, 1.0, 1.0, 0.0, 0.0)
         a.report(t, gamma, drift)
         records.append((t, a.internal_estimate(1), b.held_estimate(0), a.in_flight(1)))
         relay.submit(k, [p for p in out if not lose(k, p)])

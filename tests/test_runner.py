@@ -14,10 +14,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from cpf_coordination.communication import CommunicationLogic, DelayProtocol
-from cpf_coordination.estimators import EstimatorModel, Trigger, estimate_from
+from cpf_coordination.communication import CommunicationLogic
+from cpf_coordination.delay_protocol import DelayProtocol
+from cpf_coordination.estimators import EstimatorModel, estimate_from
 from cpf_coordination.links import Relay, delivery_step
 from cpf_coordination.packets import BROADCAST, Kind, Packet
+from cpf_coordination.triggers import FixedThreshold
 from cpf_sim.analysis import bound_violations, coordination_error, summarize
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import SCENARIO_DIR, load_scenario
@@ -216,7 +218,7 @@ def test_delayed_links_switch_together_at_the_agreed_instant():
             for l in rt.logic.neighbours:
                 internal = rt.logic.internal_estimate(l)
                 copy = runtimes[l].logic.held_estimate(i)
-                sequence = runtimes[l].logic.held_sequence(i)
+                sequence = runtimes[l].logic.last_received(i)
                 assert internal == copy, (k, i, l)
                 prev = last.get((i, l))
                 if prev is not None:
@@ -376,7 +378,7 @@ def test_lost_echo_is_resent_at_the_timeout_and_resynchronizes():
     packet of SPEC D5 resynchronizes the link, and then agent 1's estimate is exact again."""
     dt, tau, tau_bar = 0.05, 0.1, 0.1
     proto = DelayProtocol(tau_bar=tau_bar, tau_max=tau, dt=dt)
-    trigger = Trigger(c=100.0)                       # epsilon 0.1
+    trigger = FixedThreshold(c=100.0)                # epsilon 0.1
     priors = {i: Packet(stamp=0.0, sender=i, receiver=BROADCAST, sequence=0, kind=Kind.DATA,
                         gamma=0.0, gamma_dot=1.0, v_r=1.0) for i in (0, 1)}
     a, b = (CommunicationLogic(i, (1 - i,), model=EstimatorModel.REFERENCE, relative_degree=1,
@@ -390,8 +392,9 @@ def test_lost_echo_is_resent_at_the_timeout_and_resynchronizes():
         for me in (a, b):
             for _due, p in [q for q in queue if q[0] == k and q[1].receiver == me.me]:
                 out += me.receive(t, p)
-        out += a.step(t, gamma0, 1.0, 1.0, 0.0, 0.0)
-        out += b.step(t, t, 1.0, 1.0, 0.0, 0.0)
+        for me, gamma in ((a, gamma0), (b, t)):
+            me.advance(t)
+            out += me.transmit(t, gamma, 1.0, 1.0, 0.0, 0.0)
         for p in out:
             if p.kind is Kind.ECHO and not dropped:
                 dropped.append(k)
@@ -435,7 +438,8 @@ def _pair(path, k_steps=5):
 def _same_state(x, y):
     assert np.array_equal(x.x, y.x)
     def held(logic):
-        return [(logic.held_estimate(j), logic.held_sequence(j)) for j in logic.neighbours]
+        return [(logic.held_estimate(j), logic.held_sequence(j), logic.last_received(j))
+                for j in logic.neighbours]
 
     def internal(logic):
         return [(logic.internal_estimate(l), logic.in_flight(l)) for l in logic.link_ids]
@@ -552,7 +556,7 @@ def test_uniform_delays_are_drawn_per_packet():
                 stamps[(p.sender, p.sequence)] = p.stamp
         for rt in runtimes:
             for j in rt.logic.neighbours:
-                sequence = rt.logic.held_sequence(j)
+                sequence = rt.logic.last_received(j)
                 if last.get((j, rt.index), 0) != sequence:
                     tau = k * sc.dt - stamps[(j, sequence)]
                     delays.setdefault((j, rt.index), []).append(tau)

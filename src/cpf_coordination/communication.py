@@ -1,25 +1,10 @@
 """The logic-based communication system of one agent, as a transport-agnostic state machine.
 
-Two protocols (Section III.C of the paper):
-
-* `broadcast` (no delay): one internal estimator gamma_hat_i, exactly the estimate every
-  neighbour holds of i. At a step where S_i >= 1 the agent broadcasts its state and resets the
-  internal estimator; a receiver resets its copy when the packet is delivered.
-* `delayed` (SPEC D5): one internal estimator per link. A DATA packet is unicast to one
-  neighbour l; l measures tau = t_receive - t_k from the time tag, echoes tau back, and both
-  l's copy and i's internal estimator for link l switch to the packet's prediction at the agreed
-  instant  t_switch = t_k + 2 tau + tau_bar  (eq. (20), SPEC D4; `switch_time`). One packet per
-  link is outstanding at a time: the link is busy from the send until the switch, or until the
-  echo times out (then the packet counts as lost and the agent transmits afresh at that same
-  step, whatever S_i: when only the echo was lost the receiver has switched and the sender has
-  not, and only a fresh packet resynchronizes the link).
-
-Per step the caller does: `receive(t, p)` for each delivered packet (in `Packet.order_key`
-order), then `step(t, state)` which applies due switches and timeouts, evaluates the trigger and
-returns the DATA packets to send; `receive` returns the echoes to send. Every packet carries
-the full state, so any delivered packet resynchronizes its link.
-
-Malformed or unexpected packets are rejected and counted by reason, never applied.
+Two protocols: `broadcast` (no delay: one internal estimator, reset when the agent transmits)
+and `delayed` (unicast per link, delay echo, both sides switch at the agreed instant). Per
+step the caller does `receive` for each delivered packet, `advance` (due switches and echo
+timeouts), then the coordination law, then `transmit` and `report`. Protocols, the order of
+a step and the bounds reported: docs/coordination.md; derivations: docs/maths.md (19)-(21).
 """
 from __future__ import annotations
 
@@ -27,41 +12,12 @@ import math
 from collections import Counter, deque
 from dataclasses import dataclass, field
 
-from .estimators import Estimate, EstimatorModel, Trigger, estimate_from
+from .delay_protocol import TIME_TOL, DelayProtocol, switch_time
+from .estimators import Estimate, EstimatorModel, estimate_from
 from .packets import BROADCAST, Kind, Packet
+from .triggers import TriggerInput, TriggerPolicy
 
-TIME_TOL = 1e-9  # comparisons of sim times computed by different agents from the same floats
-
-
-def switch_time(data_stamp: float, delay: float, tau_bar: float) -> float:
-    """Agreed switch instant t_k + 2 tau_k + tau_bar; sender and receiver evaluate this same
-    expression on the same floats, so they switch at the same step."""
-    return data_stamp + 2.0 * delay + tau_bar
-
-
-@dataclass(frozen=True)
-class DelayProtocol:
-    """Parameters of the delayed-link protocol.
-
-    tau_bar  a-priori bound on |tau^{li} - tau^{il}| (the paper's assumption)
-    tau_max  largest one-way delay the link model can produce
-    dt       step of the discrete-time implementation: a delay is realized as a whole number of
-             steps (>= 1), so realized delays exceed the model's by less than dt.
-    """
-
-    tau_bar: float
-    tau_max: float
-    dt: float
-
-    @property
-    def echo_timeout(self) -> float:
-        """Send-to-timeout interval: the latest switch (2 realized delays + tau_bar) plus a step."""
-        return 2.0 * (self.tau_max + self.dt) + self.tau_bar + self.dt
-
-    @property
-    def window_steps(self) -> int:
-        """Steps over which the eq. (21) bound integrates |d gamma_tilde| (busy period + 1)."""
-        return math.ceil((self.echo_timeout + self.dt) / self.dt - TIME_TOL) + 1
+__all__ = ["CommunicationLogic", "EstimateReport", "LinkReport"]
 
 
 @dataclass
@@ -76,10 +32,14 @@ class _Link:
     """Agent i's side of link (i, l): its internal estimator for l and the packet in flight."""
 
     internal: Estimate
+    internal_sequence: int = 0            # the packet `internal` comes from (0: the prior)
     outstanding: _Outstanding | None = None
-    # |delta gamma_tilde| over the last window_steps steps, for the eq. (21) bound
+    # per step over the last window_steps steps: |delta gamma_tilde| and the threshold, for the
+    # eq. (21) bound
     variation: deque = field(default_factory=deque)
+    thresholds: deque = field(default_factory=deque)
     last_error: float = 0.0
+    last_send: float = 0.0                # the prior counts as sent at t = 0
     # set by an echo timeout: transmit afresh at this step whatever S_i (SPEC D5)
     resend: bool = False
 
@@ -89,22 +49,37 @@ class _Copy:
     """Agent i's synchronized estimator of neighbour j, and switches scheduled for it."""
 
     estimate: Estimate
-    last_sequence: int = 0
-    scheduled: list[tuple[float, Estimate]] = field(default_factory=list)
+    sequence: int = 0                     # the packet `estimate` comes from
+    last_received: int = 0
+    scheduled: list[tuple[float, Estimate, int]] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class LinkReport:
+    """What neighbour l holds of this agent at t_k if nothing was lost: the packet its copy comes
+    from, and the bound the copy's error |gamma_hat - gamma_i| must respect there."""
+
+    sequence: int
+    bound: float
 
 
 @dataclass(frozen=True)
 class EstimateReport:
-    """Worst internal estimator after the trigger decision (the one closest to its bound)."""
+    """After the trigger decision: the internal estimator closest to its bound, the policy's
+    threshold eps(t_k), and per neighbour what it holds of this agent."""
 
     trigger_index: float
     error: float
     bound: float
+    threshold: float
+    links: tuple[LinkReport, ...]
 
 
 class CommunicationLogic:
+    """Agent i's estimator bank (internal and synchronized estimators) and trigger logic."""
+
     def __init__(self, me: int, neighbours: tuple[int, ...], *, model: EstimatorModel,
-                 relative_degree: int, trigger: Trigger, priors: dict[int, Packet],
+                 relative_degree: int, trigger: TriggerPolicy, priors: dict[int, Packet],
                  delay: DelayProtocol | None = None):
         """`priors[j]`: the agreed initial data of agent j (its initial state from the shared
         scenario), so that every estimator starts synchronized; must include `me`."""
@@ -121,6 +96,12 @@ class CommunicationLogic:
         self.sequence = 0
         self.tx = self.echoes = self.rx = self.timeouts = 0
         self.rejected: Counter[str] = Counter()
+        # no delay: what the neighbours hold at t_k is the internal estimator as it stood
+        # after step k-1 (delivery takes one step); its error then, the threshold then, and
+        # its error at t_k before this step's decision
+        self._sent_before = 0
+        self._previous = (0.0, math.nan)      # (error after the decision, threshold) at t_k-1
+        self._held_error = 0.0
 
     # -- receiving ---------------------------------------------------------------------------
     @property
@@ -147,16 +128,17 @@ class CommunicationLogic:
         if p.kind is Kind.ECHO:
             return self._receive_echo(p)
         copy = self.copies[p.sender]
-        if p.sequence <= copy.last_sequence:
+        if p.sequence <= copy.last_received:
             return self.reject("stale_sequence")
-        copy.last_sequence = p.sequence
+        copy.last_received = p.sequence
         self.rx += 1
         estimate = estimate_from(self.model, self.relative_degree, p)
         if self.delay is None:
-            copy.estimate = estimate
+            copy.estimate, copy.sequence = estimate, p.sequence
             return []
         tau = t - p.stamp
-        copy.scheduled.append((switch_time(p.stamp, tau, self.delay.tau_bar), estimate))
+        copy.scheduled.append((switch_time(p.stamp, tau, self.delay.tau_bar), estimate,
+                               p.sequence))
         copy.scheduled.sort(key=lambda s: s[0])
         self.echoes += 1
         return [Packet(stamp=t, sender=self.me, receiver=p.sender, sequence=p.sequence,
@@ -173,10 +155,11 @@ class CommunicationLogic:
         return []
 
     # -- stepping ----------------------------------------------------------------------------
-    def _apply_due(self, t: float) -> None:
+    def advance(self, t: float) -> None:
+        """Apply the estimator switches due at t and the echo timeouts, before the law at t."""
         for copy in self.copies.values():
             while copy.scheduled and copy.scheduled[0][0] <= t + TIME_TOL:
-                copy.estimate = copy.scheduled.pop(0)[1]
+                _, copy.estimate, copy.sequence = copy.scheduled.pop(0)
         if self.delay is None:
             return
         for link in self.links.values():
@@ -185,6 +168,7 @@ class CommunicationLogic:
                 continue
             if out.switch_at is not None and out.switch_at <= t + TIME_TOL:
                 link.internal, link.outstanding = out.estimate, None
+                link.internal_sequence = out.packet.sequence
             elif (out.switch_at is None
                   and t >= out.packet.stamp + self.delay.echo_timeout - TIME_TOL):
                 # echo lost (or data lost): transmit afresh at this step (SPEC D5). If only the
@@ -195,29 +179,36 @@ class CommunicationLogic:
                 link.resend = True
                 self.timeouts += 1
 
-    def _data(self, t: float, gamma: float, gamma_dot: float, v_r: float, v_tilde: float,
-              omega_bar: float, receiver: int) -> Packet:
-        self.sequence += 1
-        self.tx += 1
-        return Packet(stamp=t, sender=self.me, receiver=receiver, sequence=self.sequence,
-                      kind=Kind.DATA, gamma=gamma, gamma_dot=gamma_dot, v_r=v_r,
-                      v_tilde=v_tilde, omega_bar=omega_bar)
+    def _trigger_input(self, t: float, link: _Link, gamma: float, gamma_dot: float,
+                       disagreement: float) -> TriggerInput:
+        return TriggerInput(t, link.internal.at(t) - gamma, link.internal.rate - gamma_dot,
+                            disagreement, t - link.last_send)
 
-    def step(self, t: float, gamma: float, gamma_dot: float, v_r: float, v_tilde: float,
-             omega_bar: float) -> list[Packet]:
-        """Apply due switches and timeouts, then run the trigger; returns DATA packets to send."""
-        self._apply_due(t)
+    def transmit(self, t: float, gamma: float, gamma_dot: float, v_r: float, v_tilde: float,
+                 omega_bar: float, disagreement: float = 0.0) -> list[Packet]:
+        """The trigger decision at t (after `advance` and the law); returns the DATA packets.
+
+        They carry the state at t and the commanded components used over [t, t + dt] (D2).
+        """
+        self._sent_before = self.sequence
         sent = []
         for l, link in self.links.items():
+            if self.delay is None:
+                self._held_error = link.internal.at(t) - gamma
             if link.outstanding is not None:
                 continue
-            e = link.internal.at(t) - gamma
-            if link.resend or self.trigger.index(e, link.internal.rate - gamma_dot) >= 1.0:
+            x = self._trigger_input(t, link, gamma, gamma_dot, disagreement)
+            if link.resend or self.trigger.index(x) >= 1.0:
                 link.resend = False
-                p = self._data(t, gamma, gamma_dot, v_r, v_tilde, omega_bar, l)
+                link.last_send = t
+                self.sequence += 1
+                self.tx += 1
+                p = Packet(stamp=t, sender=self.me, receiver=l, sequence=self.sequence,
+                           kind=Kind.DATA, gamma=gamma, gamma_dot=gamma_dot, v_r=v_r,
+                           v_tilde=v_tilde, omega_bar=omega_bar)
                 estimate = estimate_from(self.model, self.relative_degree, p)
                 if self.delay is None:
-                    link.internal = estimate          # no delay: reset at once
+                    link.internal, link.internal_sequence = estimate, p.sequence  # reset now
                 else:
                     link.outstanding = _Outstanding(p, estimate)
                 sent.append(p)
@@ -228,6 +219,50 @@ class CommunicationLogic:
         """(gamma_hat_j(t), gamma_hat_dot_j) for j in `neighbours` order."""
         copies = [self.copies[j].estimate for j in self.neighbours]
         return [c.at(t) for c in copies], [c.rate for c in copies]
+
+    def report(self, t: float, gamma: float, gamma_dot: float,
+               disagreement: float = 0.0) -> EstimateReport:
+        """After the trigger decision; call once per step (see docs/coordination.md).
+
+        Own estimators: |gamma_tilde| < eps(t) (10) with no delay; with delays eq. (21) in
+        discrete form, max eps + sum of |gamma_tilde(t_m) - gamma_tilde(t_(m-1))| over the last
+        `window_steps` steps (it holds when every busy period is shorter than the window).
+        Neighbours' copies: no delay, the copy is this agent's estimator after step k-1, so
+        |error| <= eps(t_(k-1)) + |its drift over the step|; delayed, the copy equals the
+        link's internal estimator and its eq. (21) bound applies.
+        """
+        eps = self.trigger.threshold(t, disagreement)
+        worst, bounds, errors = None, {}, {}
+        for l, link in self.links.items():
+            x = self._trigger_input(t, link, gamma, gamma_dot, disagreement)
+            e = x.gamma_tilde
+            bound = eps
+            if self.delay is not None:
+                link.variation.append(abs(e - link.last_error))
+                link.thresholds.append(eps)
+                link.last_error = e
+                if len(link.variation) > self.delay.window_steps:
+                    link.variation.popleft()
+                    link.thresholds.popleft()
+                bound = max(link.thresholds) + sum(link.variation)
+            bounds[l], errors[l] = bound, e
+            candidate = (self.trigger.index(x), abs(e), bound)
+            if worst is None or candidate[1] - candidate[2] > worst[1] - worst[2]:
+                worst = candidate
+        return EstimateReport(*worst, threshold=eps,
+                              links=self._link_reports(eps, bounds, errors))
+
+    def _link_reports(self, eps: float, bounds: dict, errors: dict) -> tuple[LinkReport, ...]:
+        if self.delay is not None:
+            return tuple(LinkReport(self.links[l].internal_sequence, bounds[l])
+                         for l in self.neighbours)
+        error_before, eps_before = self._previous
+        if math.isnan(eps_before):
+            eps_before = eps                  # t = 0: the copies are the agreed priors
+        held = LinkReport(self._sent_before,
+                          eps_before + abs(self._held_error - error_before))
+        self._previous = (errors[BROADCAST], eps)
+        return (held,) * len(self.neighbours)
 
     @property
     def link_ids(self) -> tuple[int, ...]:
@@ -250,30 +285,10 @@ class CommunicationLogic:
         return self.copies[j].estimate
 
     def held_sequence(self, j: int) -> int:
-        """The sequence number of the last packet of neighbour j this agent applied."""
-        return self.copies[j].last_sequence
+        """The sequence number of the packet of neighbour j the held estimate comes from."""
+        return self.copies[j].sequence
 
-    def report(self, t: float, gamma: float, gamma_dot: float) -> EstimateReport:
-        """After the trigger decision: the internal estimator closest to violating its bound.
-
-        No delay: |gamma_tilde| <= 1/sqrt(c) (10). Delayed: eq. (21), in discrete form
-        |gamma_tilde(t)| <= 1/sqrt(c) + sum of |gamma_tilde(t_m) - gamma_tilde(t_(m-1))| over the
-        last `window_steps` steps: it holds when every link's busy period (send to switch) is
-        shorter than the window, i.e. when the protocol does switch in time. Call once per step.
-        """
-        eps = self.trigger.bound
-        worst = None
-        for link in self.links.values():
-            e = link.internal.at(t) - gamma
-            bound = eps
-            if self.delay is not None:
-                link.variation.append(abs(e - link.last_error))
-                link.last_error = e
-                if len(link.variation) > self.delay.window_steps:
-                    link.variation.popleft()
-                bound += sum(link.variation)
-            candidate = EstimateReport(self.trigger.index(e, link.internal.rate - gamma_dot),
-                                       abs(e), bound)
-            if worst is None or candidate.error - candidate.bound > worst.error - worst.bound:
-                worst = candidate
-        return worst
+    def last_received(self, j: int) -> int:
+        """The sequence number of the last packet of neighbour j accepted (applied or, with
+        delays, waiting for its switch)."""
+        return self.copies[j].last_received

@@ -1,4 +1,4 @@
-"""Estimator models (SPEC D2) and the trigger (communication index) of the paper.
+"""Estimator models (SPEC D2): how every copy of an estimate propagates between packets.
 
 Every copy of an estimate propagates open loop from the last time-tagged data with the
 transmitted rate components held constant (zero-order hold), exactly as (19b)-(19c) hold
@@ -9,7 +9,6 @@ is simply this prediction evaluated at the agreed switch instant.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from enum import Enum
 
@@ -44,20 +43,3 @@ def predicted_rate(model: EstimatorModel, relative_degree: int, packet: Packet) 
 
 def estimate_from(model: EstimatorModel, relative_degree: int, packet: Packet) -> Estimate:
     return Estimate(packet.stamp, packet.gamma, predicted_rate(model, relative_degree, packet))
-
-
-@dataclass(frozen=True)
-class Trigger:
-    """Communication index S = c gamma_tilde^2 + c_dot gamma_tilde_dot^2 (SPEC D3); fire at
-    S >= 1."""
-
-    c: float
-    c_dot: float = 0.0
-
-    def index(self, gamma_tilde: float, gamma_tilde_dot: float = 0.0) -> float:
-        return self.c * gamma_tilde ** 2 + self.c_dot * gamma_tilde_dot ** 2
-
-    @property
-    def bound(self) -> float:
-        """epsilon = 1/sqrt(c): the bound (10) on |gamma_hat - gamma| in the no-delay case."""
-        return 1.0 / math.sqrt(self.c)

@@ -35,10 +35,11 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from cpf_coordination.packets import Kind
+from cpf_sim.divergence import DivergenceLimits, coordination_errors, first_divergence
+from cpf_sim.invariants import bound_violations, neighbour_errors, neighbour_violations
 from cpf_sim.series import PACKET_DTYPE, RunSeries
 
 DATA, ECHO = int(Kind.DATA), int(Kind.ECHO)   # the packets table stores kinds as integers
-BOUND_TOLERANCE = 1e-9      # |gamma_hat - gamma| may exceed its bound by this (rounding)
 _TIME_TOL = 1e-6            # boundary tolerance, as a fraction of dt
 
 
@@ -67,11 +68,7 @@ def coordination_error(series: RunSeries, edges: Sequence[tuple[int, int]],
     off = np.zeros(n) if offsets is None else np.asarray(offsets, dtype=float).reshape(-1)
     if off.shape != (n,):
         raise ValueError(f"offsets has shape {off.shape}, expected ({n},)")
-    shifted = gamma - off
-    err = np.zeros(gamma.shape[0])
-    for i, j in _check_edges(edges, n):
-        err += np.abs(shifted[:, i] - shifted[:, j])
-    return err
+    return coordination_errors(gamma, _check_edges(edges, n), off)
 
 
 def _packets(series: RunSeries, kind: int) -> np.ndarray:
@@ -100,14 +97,6 @@ def communication_signal(series: RunSeries) -> np.ndarray:
     return (np.cumsum(events, axis=0) % 2).astype(np.int64)
 
 
-def bound_violations(series: RunSeries) -> np.ndarray:
-    """(K, n) bool: estimate_error > estimate_bound + 1e-9 (NaN compares false)."""
-    err = np.asarray(series.data["estimate_error"], dtype=float)
-    bound = np.asarray(series.data["estimate_bound"], dtype=float)
-    with np.errstate(invalid="ignore"):
-        return err > bound + BOUND_TOLERANCE
-
-
 def window_mask(t: np.ndarray, t0: float, t1: float, dt: float) -> np.ndarray:
     """Boolean mask of times in the half-open window [t0, t1) (tolerance 1e-6 * dt)."""
     tol = _TIME_TOL * dt
@@ -130,17 +119,24 @@ def _stats(x: np.ndarray) -> tuple[float | None, float | None]:
 
 def summarize(series: RunSeries, *, scenario: str, mode: str, seed: int, t_final: float,
               edges: Sequence[tuple[int, int]], offsets: np.ndarray | Sequence[float] | None,
-              windows: Mapping[str, tuple[float, float]], wall_s: float) -> dict:
+              windows: Mapping[str, tuple[float, float]], wall_s: float,
+              policy: str = "fixed", bounded: bool = True,
+              limits: DivergenceLimits | None = None) -> dict:
     """The content of `summary.json` (SPEC section 6), keys in the SPEC's order.
 
     Extra keys beyond the SPEC minimum: `broadcast_fraction`, `steps`, per-vehicle `echoes`
-    and per-window `tx_rate` (DATA packets per second of window length).
+    and per-window `tx_rate` (DATA packets per second of window length); the trigger policy,
+    what the neighbours hold (`neighbour_*`) and divergence (docs/coordination.md). With a
+    policy that has no bound (`bounded` False) the violation counts are None, not 0.
     """
     n, k_steps = len(series.names), len(series.t)
     data = _packets(series, DATA)
     echo = _packets(series, ECHO)
     wall_s = float(wall_s)
     tx_total = int(len(data))
+    synced, after_loss = neighbour_violations(series)
+    held = neighbour_errors(series)
+    count = _counter(bounded)
     return {
         "scenario": str(scenario),
         "mode": str(mode),
@@ -152,18 +148,47 @@ def summarize(series: RunSeries, *, scenario: str, mode: str, seed: int, t_final
         "tx_total": tx_total,
         "echo_total": int(len(echo)),
         "lost_total": int(series.lost),
-        "estimate_bound_violations": int(np.count_nonzero(bound_violations(series))),
+        "trigger_policy": str(policy),
+        "bound_applies": bool(bounded),
+        "estimate_bound_violations": count(bound_violations(series)),
+        "neighbour_estimate_error_max": _max(held),
+        "neighbour_bound_violations": count(synced),
+        "neighbour_bound_violations_after_loss": count(after_loss),
+        **_divergence(series, edges, offsets, limits),
         "broadcast_fraction": (tx_total / (n * k_steps)) if n * k_steps else None,
         "steps": int(k_steps),
-        "vehicles": _vehicle_summaries(series, data, echo),
+        "vehicles": _vehicle_summaries(series, data, echo, held, (synced, after_loss), count),
         "windows": _window_summaries(series, data, edges, offsets, windows),
     }
 
 
-def _vehicle_summaries(series: RunSeries, data: np.ndarray, echo: np.ndarray) -> dict:
+def _counter(bounded: bool):
+    """Violation counts; None when the policy guarantees no bound (nothing to violate)."""
+    return (lambda a: int(np.count_nonzero(a))) if bounded else (lambda a: None)
+
+
+def _max(x: np.ndarray) -> float | None:
+    return _f(np.max(x)) if x.size else None
+
+
+def _divergence(series: RunSeries, edges, offsets, limits: DivergenceLimits | None) -> dict:
+    if limits is None:
+        return {"diverged": False, "diverged_at": None, "divergence_cause": ""}
+    n = len(series.names)
+    off = np.zeros(n) if offsets is None else np.asarray(offsets, dtype=float)
+    at, cause = first_divergence(series.t, series.data["gamma"], series.data["pf_error"],
+                                 limits, _check_edges(edges, n), off)
+    return {"diverged": at is not None, "diverged_at": at, "divergence_cause": cause}
+
+
+def _vehicle_summaries(series: RunSeries, data: np.ndarray, echo: np.ndarray, held,
+                       violations, count) -> dict:
     k_steps = len(series.t)
+    subject = series.pairs[:, 1]
+    synced, after_loss = violations
     out: dict[str, dict] = {}
     for i, name in enumerate(series.names):
+        of_me = subject == i                     # the copies the neighbours hold of vehicle i
         out[name] = {
             "tx": int(np.count_nonzero(data["sender"] == i)),
             "rx": int(series.data["rx"][-1, i]) if k_steps else 0,
@@ -171,6 +196,9 @@ def _vehicle_summaries(series: RunSeries, data: np.ndarray, echo: np.ndarray) ->
             "echoes": int(np.count_nonzero(echo["sender"] == i)),
             "pf_error_final": _f(series.data["pf_error"][-1, i]) if k_steps else None,
             "gamma_final": _f(series.data["gamma"][-1, i]) if k_steps else None,
+            "neighbour_estimate_error_max": _max(held[:, of_me]),
+            "neighbour_bound_violations": count(synced[:, of_me]),
+            "neighbour_bound_violations_after_loss": count(after_loss[:, of_me]),
         }
     return out
 

@@ -36,6 +36,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="real-time factor of --clock realtime (> 0)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="override a scenario value by its dotted path (repeatable)")
+    p.add_argument("--stop-on-divergence", action="store_true",
+                   help="end the run at the first divergent step (exit status 3)")
     return p.parse_args(argv)
 
 
@@ -45,16 +47,21 @@ class ProgressLine:
     def __init__(self, scenario: Scenario, stream=sys.stderr, period: float = 0.5):
         self.scenario, self.stream, self.period = scenario, stream, period
         self.last = -1.0
+        self.diverged = False
 
-    def __call__(self, step: int, wall: float, tx: int) -> None:
+    def __call__(self, step: int, wall: float, tx: int, diverged_at: float | None = None
+                 ) -> None:
         final = step == self.scenario.n_steps - 1
-        if not final and wall - self.last < self.period:
+        news = diverged_at is not None and not self.diverged
+        if not final and not news and wall - self.last < self.period:
             return
         self.last = wall
+        self.diverged = diverged_at is not None
         t = step * self.scenario.dt
         rtf = t / wall if wall > 0 else float("inf")
+        flag = f"   DIVERGED at t = {diverged_at:g} s" if self.diverged else ""
         self.stream.write(f"\r[cpf] t = {t:8.2f} / {self.scenario.t_final:g} s   "
-                          f"rtf {rtf:7.1f}   tx {tx:6d}")
+                          f"rtf {rtf:7.1f}   tx {tx:6d}{flag}")
         if final:
             self.stream.write("\n")
         self.stream.flush()
@@ -72,7 +79,9 @@ def write_run_folder(out: Path, scenario: Scenario, series, mode: str, wall: flo
 
     summary = summarize(series, scenario=scenario.name, mode=mode, seed=scenario.seed,
                         t_final=scenario.t_final, edges=list(scenario.graph.edges),
-                        offsets=scenario.offsets, windows=scenario.windows, wall_s=wall)
+                        offsets=scenario.offsets, windows=scenario.windows, wall_s=wall,
+                        policy=scenario.trigger_policy.name,
+                        bounded=scenario.trigger_policy.bounded, limits=scenario.divergence)
     write_summary(out / "summary.json", summary)
     series.save(out / "series.npz")
     write_figures(series, out, edges=list(scenario.graph.edges), offsets=scenario.offsets,
@@ -101,14 +110,19 @@ def main(argv=None) -> int:
     started = time.perf_counter()
     if args.mode == "inprocess":
         from .runner import run_inprocess
-        series, wall = run_inprocess(scenario, ProgressLine(scenario))
+        progress = ProgressLine(scenario)
+        series, wall = run_inprocess(scenario, progress,
+                                     stop_on_divergence=args.stop_on_divergence)
+        if len(series.t) < scenario.n_steps:
+            progress.stream.write("\n")
         summary = write_run_folder(out, scenario, series, args.mode, wall)
     else:
         from .bag import analyze_recording
         from .distributed import RunFailed, run_distributed
         try:
             recording = run_distributed(scenario, out, ProgressLine(scenario), mode=args.clock,
-                                        rate=args.rate)
+                                        rate=args.rate,
+                                        stop_on_divergence=args.stop_on_divergence)
         except RunFailed as exc:
             print(f"\n[cpf] run failed: {exc}", file=sys.stderr)
             return 1
@@ -121,10 +135,18 @@ def main(argv=None) -> int:
             return 130
         # the summary and figures come from the recording, exactly as `cpf bag plot` does
         summary = analyze_recording(recording, out)
-    print(f"[cpf] done in {time.perf_counter() - started:.1f} s: tx {summary['tx_total']}, "
-          f"estimate bound violations {summary['estimate_bound_violations']}; "
+    return report_end(summary, out, time.perf_counter() - started, args.stop_on_divergence)
+
+
+def report_end(summary: dict, out: Path, wall: float, stop_on_divergence: bool) -> int:
+    """The last line of a run, and its exit status (3: stopped at a divergence)."""
+    diverged = (f"; DIVERGED at t = {summary['diverged_at']:g} s "
+                f"({summary['divergence_cause']})" if summary["diverged"] else "")
+    print(f"[cpf] done in {wall:.1f} s: tx {summary['tx_total']}, "
+          f"estimate bound violations {summary['estimate_bound_violations']}, "
+          f"neighbour bound violations {summary['neighbour_bound_violations']}{diverged}; "
           f"run folder {out}", file=sys.stderr)
-    return 0
+    return 3 if summary["diverged"] and stop_on_divergence else 0
 
 
 if __name__ == "__main__":

@@ -10,36 +10,52 @@ from __future__ import annotations
 import time
 from typing import Callable
 
+import numpy as np
+
+from .divergence import DivergenceMonitor
 from .scenario import Scenario
 from .series import RunSeries, SeriesBuilder
 
-Progress = Callable[[int, float, int], None]  # (step, wall seconds, transmissions so far)
+# (step, wall seconds, DATA packets so far, sim time of divergence or None)
+Progress = Callable[[int, float, int, "float | None"], None]
 
 
 def run_inprocess(scenario: Scenario, progress: Progress | None = None,
-                  observer: Callable | None = None) -> tuple[RunSeries, float]:
+                  observer: Callable | None = None,
+                  stop_on_divergence: bool = False) -> tuple[RunSeries, float]:
     """Run the scenario; returns the series and the wall time in seconds.
 
     `observer(k, runtimes, sent)`, if given, is called after each step with the packets sent
     at step k (tests use it to check invariants the series does not hold, such as estimator
-    synchronization)."""
+    synchronization). With `stop_on_divergence` the run ends at the first divergent step and
+    the series holds the steps up to it."""
     runtimes = scenario.runtimes()
     relay = scenario.relay()
-    builder = SeriesBuilder(scenario.names, scenario.n_steps, scenario.dt)
+    builder = SeriesBuilder(scenario.names, scenario.n_steps, scenario.dt, scenario.graph.edges)
+    monitor = DivergenceMonitor(scenario.divergence, scenario.graph.edges, scenario.offsets)
+    n = len(runtimes)
+    gamma, pf = np.empty(n), np.empty(n)
     start = time.perf_counter()
+    steps = scenario.n_steps
     for k in range(scenario.n_steps):
         inbox = relay.due(k)
         sent_now = []
         for rt in runtimes:
             sent, status = rt.step(k, inbox.get(rt.index, []))
             builder.add_status(status)
+            gamma[rt.index], pf[rt.index] = status.gamma, status.pf_error
             for p in sent:
                 builder.add_packet(k, p)
             sent_now += sent
         relay.submit(k, sent_now)
+        diverged = monitor.observe(k * scenario.dt, gamma, pf)
         if observer:
             observer(k, runtimes, sent_now)
         if progress:
-            progress(k, time.perf_counter() - start, sum(rt.logic.tx for rt in runtimes))
+            progress(k, time.perf_counter() - start, sum(rt.logic.tx for rt in runtimes),
+                     monitor.diverged_at)
+        if diverged and stop_on_divergence:
+            steps = k + 1
+            break
     builder.lost = relay.counters.lost
-    return builder.finish(), time.perf_counter() - start
+    return builder.finish(steps), time.perf_counter() - start

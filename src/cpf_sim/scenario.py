@@ -12,24 +12,26 @@ from pathlib import Path
 
 import numpy as np
 
-from cpf_coordination.communication import CommunicationLogic, DelayProtocol
+from cpf_coordination.communication import CommunicationLogic
 from cpf_coordination.config import Section
-from cpf_coordination.estimators import EstimatorModel, Trigger
+from cpf_coordination.delay_protocol import DelayProtocol
+from cpf_coordination.estimators import EstimatorModel
 from cpf_coordination.graph import Graph
 from cpf_coordination.links import (
-    ConstantDelay,
-    DelayModel,
     LinkModel,
-    NoDelay,
     Relay,
-    SinusoidDelay,
-    UniformDelay,
 )
 from cpf_coordination.packets import Kind, Packet
+from cpf_coordination.triggers import (
+    FixedThreshold,
+    TriggerPolicy,
+)
 from cpf_vehicle.agent import Agent, StepInput
 from cpf_vehicle.models import agent_from_config
 from cpf_vehicle.runtime import Gains, RateOverride, VehicleRuntime
 
+from .divergence import DivergenceLimits, coordination_errors
+from .scenario_comm import links_config, policy_config, trigger_policy
 from .scenario_input import apply_override, load_yaml
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
@@ -42,7 +44,7 @@ class AgentSpec:
     name: str
     agent: Agent
     gains: Gains
-    trigger: Trigger
+    trigger: TriggerPolicy
     overrides: tuple[RateOverride, ...]
 
 
@@ -62,6 +64,7 @@ class Scenario:
     links: LinkModel
     delay: DelayProtocol | None
     windows: dict[str, tuple[float, float]]
+    divergence: DivergenceLimits
 
     @property
     def names(self) -> list[str]:
@@ -75,6 +78,11 @@ class Scenario:
     @property
     def relative_degree(self) -> int:
         return self.specs[0].agent.relative_degree
+
+    @property
+    def trigger_policy(self) -> TriggerPolicy:
+        """The policy of the first agent (all agents run the same policy)."""
+        return self.specs[0].trigger
 
     def priors(self) -> dict[int, Packet]:
         """The agreed initial data of every agent: its initial coordination state, which every
@@ -156,11 +164,31 @@ def scenario_from_dict(data: dict, file: str, base_dir: Path,
     if len({s.agent.relative_degree for s in specs}) > 1:
         raise top.error("agents", [s.data.get("model") for s in agent_sections],
                         "agents of one relative degree (the coordination law is common)")
-    links, delay = _links(top.section("links", {}), graph, names, dt)
+    links, delay = links_config(top.section("links", {}), graph, names, dt)
     windows = _windows(top.section("windows", {}), t_final, horizon)
+    limits = _divergence(top.section("divergence", {}), specs, graph, offsets, v_r, t_final)
     top.finish()
     return Scenario(name, file, data, dt, t_final, seed, v_r, specs, graph, offsets,
-                    defaults.estimator, links, delay, windows)
+                    defaults.estimator, links, delay, windows, limits)
+
+
+def _divergence(section: Section, specs: list[AgentSpec], graph: Graph, offsets: np.ndarray,
+                v_r: float, t_final: float) -> DivergenceLimits:
+    """divergence: {coord_error, pf_error}; defaults 10 x what the scenario itself can cause:
+    its initial errors plus the lag its events impose (docs/coordination.md, "Divergence")."""
+    gamma0, pf0 = [], 0.0
+    for s in specs:
+        x0 = s.agent.initial_state()
+        gamma0.append(s.agent.coordination_state(0.0, x0, StepInput()).gamma)
+        pf0 += s.agent.outputs(0.0, x0, StepInput()).pf_error
+    coord0 = float(coordination_errors(np.array([gamma0]), graph.edges, offsets)[0])
+    lag = sum(abs(v_r - o.rate) * max(0.0, min(o.t1, t_final) - o.t0)
+              * len(graph.neighbours(i)) for i, s in enumerate(specs) for o in s.overrides)
+    limits = DivergenceLimits(
+        coord_error=section.number("coord_error", 10.0 * max(1.0, coord0 + lag), positive=True),
+        pf_error=section.number("pf_error", 10.0 * max(float(len(specs)), pf0), positive=True))
+    section.finish()
+    return limits
 
 
 def _timing(top: Section) -> tuple[float, float]:
@@ -185,13 +213,15 @@ def _agent_names(sections: list[Section]) -> list[str]:
 @dataclass(frozen=True)
 class _Defaults:
     """The scenario-wide coordination gains and trigger, which an agent's own `coordination`
-    section may override, and the estimator model (one for the whole run)."""
+    section may override (k, k2, c, c_dot), and the estimator model and trigger policy (one
+    for the whole run)."""
 
     k: float
     k2: float
     c: float
     c_dot: float
     estimator: EstimatorModel
+    policy: dict                    # policy name and parameters (communication.trigger)
 
 
 def _defaults(coordination: Section, comm: Section) -> _Defaults:
@@ -202,8 +232,9 @@ def _defaults(coordination: Section, comm: Section) -> _Defaults:
                                            EstimatorModel.REFERENCE.value))
     c = comm.number("c", positive=True)
     c_dot = comm.number("c_dot", 0.0, nonnegative=True)
+    policy = policy_config(comm.section("trigger", {}), FixedThreshold(c).threshold(0.0, 0.0))
     comm.finish()
-    return _Defaults(k, k2, c, c_dot, estimator)
+    return _Defaults(k, k2, c, c_dot, estimator, policy)
 
 
 def _agent_spec(s: Section, name: str, v_r: float, base_dir: Path, defaults: _Defaults,
@@ -212,8 +243,8 @@ def _agent_spec(s: Section, name: str, v_r: float, base_dir: Path, defaults: _De
     per = s.section("coordination", {})
     gains = Gains(k=per.number("k", defaults.k, positive=True),
                   k2=per.number("k2", defaults.k2, nonnegative=True))
-    trigger = Trigger(per.number("c", defaults.c, positive=True),
-                      per.number("c_dot", defaults.c_dot, nonnegative=True))
+    trigger = trigger_policy(defaults.policy, per.number("c", defaults.c, positive=True),
+                       per.number("c_dot", defaults.c_dot, nonnegative=True))
     per.finish()
     if agent.relative_degree == 2 and not gains.k2 > 0:
         raise per.error("k2", gains.k2, "k2 > 0 for relative-degree-two agents (law (25))")
@@ -281,66 +312,6 @@ def _events(top: Section, index: dict[str, int], t_final: float) -> dict[int, tu
         e.finish()
         out.setdefault(index[agent], []).append(RateOverride(t0, t1, rate))
     return {i: tuple(v) for i, v in out.items()}
-
-
-def _delay_model(s: Section) -> DelayModel:
-    kind = s.choice("model", ("none", "constant", "uniform", "sinusoid"))
-    if kind == "none":
-        model: DelayModel = NoDelay()
-    elif kind == "constant":
-        model = ConstantDelay(s.number("value", nonnegative=True))
-    elif kind == "uniform":
-        low = s.number("low", nonnegative=True)
-        high = s.number("high")
-        if high < low:
-            raise s.error("high", high, f"a number >= low = {low}")
-        model = UniformDelay(low, high)
-    else:
-        base = s.number("base", nonnegative=True)
-        amplitude = s.number("amplitude", 0.0, nonnegative=True)
-        if amplitude > base:
-            raise s.error("amplitude", amplitude, f"at most base = {base} (delays are >= 0)")
-        model = SinusoidDelay(base, amplitude, s.number("period", positive=True),
-                              s.number("phase", 0.0))
-    s.finish()
-    return model
-
-
-def _links(section: Section, graph: Graph, names: list[str], dt: float):
-    default = _delay_model(section.section("delay", {"model": "none"}))
-    delays = {}
-    for i, j in graph.edges:
-        delays[(i, j)] = delays[(j, i)] = default
-    directed = section.section("directed", {})
-    for key in list(directed.data):
-        parts = key.split("->") if isinstance(key, str) else []
-        if len(parts) != 2 or parts[0] not in names or parts[1] not in names:
-            raise directed.error(key, directed.data[key], "a direction 'agent->agent'")
-        d = (names.index(parts[0]), names.index(parts[1]))
-        if d not in delays:
-            raise directed.error(key, directed.data[key], "a direction of a link of the graph")
-        delays[d] = _delay_model(directed.section(key))
-    loss = section.number("loss", 0.0, minimum=0.0, maximum=1.0)
-    if loss >= 1.0:
-        raise section.error("loss", loss, "a probability below 1")
-    links = LinkModel(graph, dt, delays, loss, seed=0)
-    delay = None
-    if links.has_delay:
-        tau_bar = section.number("tau_bar", nonnegative=True)
-        # the link that needs the largest tau_bar (first in edge order on a tie) names the bound
-        i, j = max(graph.edges, key=lambda e: links.asymmetry_bound(*e))
-        need = links.asymmetry_bound(i, j) + dt
-        if tau_bar < need - 1e-12:
-            raise section.error(
-                "tau_bar", tau_bar,
-                f">= {need:g}: link {names[i]}-{names[j]} allows delay asymmetry "
-                f"{links.asymmetry_bound(i, j):g} s, plus one step dt = {dt:g} s of delay "
-                "quantization, so that every echo arrives before the agreed switch")
-        delay = DelayProtocol(tau_bar=tau_bar, tau_max=links.tau_max, dt=dt)
-    else:
-        section.raw("tau_bar", None)
-    section.finish()
-    return links, delay
 
 
 def _windows(section: Section, t_final: float,

@@ -16,7 +16,11 @@ from cpf_vehicle.status import VehicleStatus
 
 # scalar VehicleStatus fields stored as (steps, vehicles) arrays
 SCALAR_FIELDS = ("gamma", "gamma_dot", "v_tilde", "omega_bar", "pf_error", "tracking_error",
-                 "lyapunov", "trigger_index", "estimate_error", "estimate_bound")
+                 "lyapunov", "trigger_index", "estimate_error", "estimate_bound", "threshold")
+# per directed pair (holder, subject) of neighbours: what the holder holds of the subject
+# (from the holder's status) and what the protocol says it should hold (the subject's)
+PAIR_FIELDS = {"held": np.nan, "link_bound": np.nan}
+PAIR_COUNTERS = ("held_sequence", "link_sequence")
 COUNTER_FIELDS = ("tx", "echoes", "rx", "rx_rejected")   # cumulative counters, int
 VECTOR_FIELDS = {"position": 3, "desired": 3}
 
@@ -24,13 +28,22 @@ PACKET_DTYPE = np.dtype([("step", "i8"), ("t", "f8"), ("sender", "i8"), ("receiv
                          ("sequence", "i8"), ("kind", "i8")])
 
 
+def neighbour_pairs(edges) -> np.ndarray:
+    """(P, 2) int array of the directed pairs (holder, subject) of the graph's edges, sorted."""
+    pairs = sorted({(int(i), int(j)) for e in edges for i, j in (tuple(e), tuple(e)[::-1])})
+    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
+
+
 @dataclass
 class RunSeries:
+    """Every vehicle's record at every step of a run, and the packets sent."""
+
     names: list[str]
     dt: float
     t: np.ndarray                                 # (K,)
-    data: dict[str, np.ndarray]                   # field -> (K, n) or (K, n, 3)
+    data: dict[str, np.ndarray]                   # field -> (K, n), (K, n, 3) or (K, P)
     packets: np.ndarray                           # PACKET_DTYPE, every DATA and ECHO sent
+    pairs: np.ndarray                             # (P, 2) (holder, subject) of the pair fields
     lost: int = 0                                 # deliveries dropped by the link model
     meta: dict = field(default_factory=dict)
 
@@ -42,7 +55,7 @@ class RunSeries:
 
     def save(self, path: Path) -> None:
         np.savez_compressed(path, names=np.array(self.names), dt=self.dt, t=self.t,
-                            packets=self.packets, lost=self.lost,
+                            packets=self.packets, pairs=self.pairs, lost=self.lost,
                             **{f"data_{k}": v for k, v in self.data.items()})
 
     @classmethod
@@ -50,17 +63,23 @@ class RunSeries:
         with np.load(path) as z:
             data = {k[5:]: z[k] for k in z.files if k.startswith("data_")}
             return cls(names=[str(n) for n in z["names"]], dt=float(z["dt"]), t=z["t"],
-                       data=data, packets=z["packets"], lost=int(z["lost"]))
+                       data=data, packets=z["packets"], pairs=z["pairs"], lost=int(z["lost"]))
 
 
 class SeriesBuilder:
     """Collects VehicleStatus records and packets into preallocated arrays."""
 
-    def __init__(self, names: list[str], n_steps: int, dt: float):
+    def __init__(self, names: list[str], n_steps: int, dt: float, edges):
         n = len(names)
         self.names, self.n_steps, self.dt = names, n_steps, dt
+        self.pairs = neighbour_pairs(edges)
+        self.pair_index = {(int(h), int(s)): p for p, (h, s) in enumerate(self.pairs)}
+        n_pairs = len(self.pairs)
         self.data = {f: np.full((n_steps, n), np.nan) for f in SCALAR_FIELDS}
         self.data.update({f: np.zeros((n_steps, n), dtype=np.int64) for f in COUNTER_FIELDS})
+        self.data.update({f: np.full((n_steps, n_pairs), v) for f, v in PAIR_FIELDS.items()})
+        self.data.update({f: np.full((n_steps, n_pairs), -1, dtype=np.int64)
+                          for f in PAIR_COUNTERS})
         self.data["saturated"] = np.zeros((n_steps, n), dtype=bool)
         self.data.update({f: np.full((n_steps, n, d), np.nan) for f, d in VECTOR_FIELDS.items()})
         self.filled = np.zeros((n_steps, n), dtype=bool)
@@ -74,17 +93,27 @@ class SeriesBuilder:
         self.data["saturated"][k, i] = s.saturated
         for f in VECTOR_FIELDS:
             self.data[f][k, i] = getattr(s, f)
+        d, index = self.data, self.pair_index
+        for m, j in enumerate(s.neighbours):
+            held, link = index[(i, j)], index[(j, i)]      # i holds j; j's copy of i
+            d["held"][k, held] = s.estimates[m]
+            d["held_sequence"][k, held] = s.estimate_sequences[m]
+            d["link_bound"][k, link] = s.link_bounds[m]
+            d["link_sequence"][k, link] = s.link_sequences[m]
         self.filled[k, i] = True
 
     def add_packet(self, step: int, p: Packet) -> None:
         self.packets.append((step, p.stamp, p.sender, p.receiver, p.sequence, int(p.kind)))
 
-    def finish(self) -> RunSeries:
-        missing = np.argwhere(~self.filled)
+    def finish(self, steps: int | None = None) -> RunSeries:
+        """The series of steps 0 .. steps - 1 (default: every step); each must be complete."""
+        steps = self.n_steps if steps is None else steps
+        missing = np.argwhere(~self.filled[:steps])
         if len(missing):
             k, i = missing[0]
             raise ValueError(f"incomplete run: no status of {self.names[i]} at step {k} "
                              f"({len(missing)} records missing)")
-        packets = np.array(sorted(self.packets), dtype=PACKET_DTYPE)
-        t = np.arange(self.n_steps) * self.dt
-        return RunSeries(self.names, self.dt, t, self.data, packets, self.lost)
+        packets = np.array(sorted(p for p in self.packets if p[0] < steps), dtype=PACKET_DTYPE)
+        data = {f: v[:steps] for f, v in self.data.items()}
+        t = np.arange(steps) * self.dt
+        return RunSeries(self.names, self.dt, t, data, packets, self.pairs, self.lost)

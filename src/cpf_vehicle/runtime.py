@@ -4,12 +4,14 @@ Both the in-process runner and the vehicle node call `VehicleRuntime.step`, so t
 same numbers. Order of operations at step k (t_k = k dt), the one documented order:
 
  1. apply the packets delivered for step k, in (sender, kind, sequence) order -> echoes;
- 2. if a rate override starts at this step, reset the gamma-rate state (`hold_gamma_rate`);
- 3. coordination law from the neighbours' estimates at t_k -> v_tilde (held over the step);
- 4. trigger: apply due estimator switches and timeouts, then S_i >= 1 -> DATA packets carrying
-    the state at t_k and the commanded components the vehicle uses over [t_k, t_k+1];
- 5. record the status at t_k (after the trigger decision);
- 6. integrate the closed loop with RK4 from t_k to t_(k+1) (PF law evaluated in the stages,
+ 2. apply the estimator switches due at t_k and the echo timeouts (delayed links), so that
+    the law at t_k sees exactly the copies the protocol defines at t_k;
+ 3. if a rate override starts at this step, reset the gamma-rate state (`hold_gamma_rate`);
+ 4. coordination law from the neighbours' estimates at t_k -> v_tilde (held over the step);
+ 5. trigger: S_i >= 1 -> DATA packets carrying the state at t_k and the commanded components
+    the vehicle uses over [t_k, t_k+1];
+ 6. record the status at t_k (after the trigger decision);
+ 7. integrate the closed loop with RK4 from t_k to t_(k+1) (PF law evaluated in the stages,
     v_tilde and the noise sample held), then project the state onto its manifold.
 
 The packets returned (echoes first, then DATA) are "sent at step k"; the medium delivers them
@@ -64,10 +66,14 @@ class VehicleRuntime:
                 return o.rate
         return None
 
-    def _coordination(self, t: float, gamma: float, gamma_dot: float) -> float:
+    def _shifted(self, t: float, gamma: float) -> tuple[float, list[float], list[float]]:
+        """gamma_i and the neighbours' estimates at t with the formation offsets removed, and
+        the estimates' rates."""
         hat, hat_dot = self.logic.neighbour_estimates(t)
-        hat = [g - off for g, off in zip(hat, self.neighbour_offsets)]
-        gamma = gamma - self.offset
+        hat = [g - off for g, off in zip(hat, self.neighbour_offsets, strict=True)]
+        return gamma - self.offset, hat, hat_dot
+
+    def _coordination(self, gamma: float, gamma_dot: float, hat, hat_dot) -> float:
         if self.agent.relative_degree == 1:
             return neighbour_rule(self.gains.k, gamma, hat)
         return second_order_rule(self.gains.k, self.gains.k2, self.agent.v_r, gamma, gamma_dot,
@@ -79,6 +85,7 @@ class VehicleRuntime:
         sent: list[Packet] = []
         for p in sorted(inbox, key=Packet.order_key):
             sent += logic.receive(t, p)
+        logic.advance(t)
 
         rate = self._override(t)
         if rate is not None and self._override(t - self.dt) is None:
@@ -87,24 +94,31 @@ class VehicleRuntime:
                  if agent.noise_size else None)
 
         probe = agent.coordination_state(t, self.x, StepInput(0.0, rate, noise))
-        v_tilde = self._coordination(t, probe.gamma, probe.gamma_dot)
+        gamma, hat, hat_dot = self._shifted(t, probe.gamma)
+        v_tilde = self._coordination(gamma, probe.gamma_dot, hat, hat_dot)
+        local = sum(gamma - g for g in hat)             # the disagreement of law (18)
         u = StepInput(v_tilde, rate, noise)
         cs = agent.coordination_state(t, self.x, u)
-        sent += logic.step(t, cs.gamma, cs.gamma_dot, cs.v_r, cs.v_tilde, cs.omega_bar)
+        sent += logic.transmit(t, cs.gamma, cs.gamma_dot, cs.v_r, cs.v_tilde, cs.omega_bar, local)
+        status = self._status(k, t, cs, v_tilde, u, logic.report(t, cs.gamma, cs.gamma_dot, local))
+        self.x = agent.project(rk4_step(lambda s, x: agent.dynamics(s, x, u), t, self.x, self.dt))
+        return sent, status
 
-        report = logic.report(t, cs.gamma, cs.gamma_dot)
-        out = agent.outputs(t, self.x, u)
+    def _status(self, k, t, cs, v_tilde, u, report) -> VehicleStatus:
+        logic = self.logic
+        out = self.agent.outputs(t, self.x, u)
         hat, _ = logic.neighbour_estimates(t)
-        status = VehicleStatus(
+        return VehicleStatus(
             step=k, t=t, vehicle=self.index, gamma=cs.gamma, gamma_dot=cs.gamma_dot,
             v_tilde=v_tilde, omega_bar=cs.omega_bar, position=out.position, desired=out.desired,
             orientation=out.orientation, linear_velocity=out.linear_velocity,
             angular_velocity=out.angular_velocity, pf_error=out.pf_error,
             tracking_error=out.tracking_error, lyapunov=out.lyapunov,
             trigger_index=report.trigger_index, estimate_error=report.error,
-            estimate_bound=report.bound, neighbours=logic.neighbours, estimates=tuple(hat),
+            estimate_bound=report.bound, threshold=report.threshold,
+            neighbours=logic.neighbours, estimates=tuple(hat),
+            estimate_sequences=tuple(logic.held_sequence(j) for j in logic.neighbours),
+            link_bounds=tuple(r.bound for r in report.links),
+            link_sequences=tuple(r.sequence for r in report.links),
             tx=logic.tx, echoes=logic.echoes, rx=logic.rx, rx_rejected=logic.rx_rejected,
             saturated=out.saturated)
-
-        self.x = agent.project(rk4_step(lambda s, x: agent.dynamics(s, x, u), t, self.x, self.dt))
-        return sent, status

@@ -30,9 +30,14 @@ class VehicleStatus:
     lyapunov: float
     trigger_index: float          # max over internal estimators of S_i
     estimate_error: float         # max over internal estimators of |gamma_hat_i - gamma_i|
-    estimate_bound: float         # the bound it must respect (1/sqrt(c), or the eq. (21) bound)
+    estimate_bound: float         # the bound it must respect (eps(t), or the eq. (21) bound)
+    threshold: float              # eps_i(t_k) of the trigger policy (inf: the policy has none)
     neighbours: tuple[int, ...]   # ids j in N_i
     estimates: tuple[float, ...]  # gamma_hat_j held for each neighbour, same order
+    estimate_sequences: tuple[int, ...]   # the packet of j each estimate comes from
+    link_bounds: tuple[float, ...]        # per neighbour j: the bound on j's copy of gamma_i
+    link_sequences: tuple[int, ...]       # per neighbour j: the packet j's copy comes from
+                                          # if nothing was lost
     tx: int
     echoes: int
     rx: int

@@ -19,9 +19,13 @@ float64 tracking_error    # controller error |e_i| (m)
 float64 lyapunov          # PF controller Lyapunov function V_i
 float64 trigger_index     # communication index S_i, max over internal estimators
 float64 estimate_error    # max over internal estimators of |gamma_hat_i - gamma_i|
-float64 estimate_bound    # the bound estimate_error must respect (1/sqrt(c_i) or eq. (21))
+float64 estimate_bound    # the bound estimate_error must respect (eps_i(t) or eq. (21))
+float64 threshold         # eps_i(t) of the trigger policy (inf: a policy without a bound)
 int32[] neighbours        # neighbour indices j in N_i
 float64[] estimates       # estimates gamma_hat_j held for each neighbour, same order
+uint64[] estimate_sequences  # the packet of neighbour j each estimate comes from, same order
+float64[] link_bounds     # per neighbour j: the bound on j's copy of gamma_i at this step
+uint64[] link_sequences   # per neighbour j: the packet j's copy comes from if none was lost
 uint64 tx                 # DATA packets sent
 uint64 echoes             # ECHO packets sent
 uint64 rx                 # packets received and applied

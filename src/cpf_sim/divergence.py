@@ -1,0 +1,87 @@
+"""Divergence: when a run has left the regime the coordination was designed for.
+
+A run diverges at the first step where a state is not finite, or the coordination error or
+the PF error exceeds the scenario's limit (defaults derived from the scenario; criterion and
+defaults: docs/coordination.md, "Divergence"). The in-process runner and the relay watch it
+online with `DivergenceMonitor`; the analysis finds it offline with `first_divergence`; both
+compute the errors with the same functions, so they agree to the step.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["DivergenceLimits", "coordination_errors", "DivergenceMonitor", "first_divergence"]
+
+
+@dataclass(frozen=True)
+class DivergenceLimits:
+    """The largest coordination error (gamma units) and PF error (m) a healthy run reaches."""
+
+    coord_error: float
+    pf_error: float
+
+
+def coordination_errors(gamma: np.ndarray, edges, offsets) -> np.ndarray:
+    """(K,) sum over edges (i, j) of |(gamma_i - off_i) - (gamma_j - off_j)| for (K, n) gamma."""
+    shifted = np.asarray(gamma, dtype=float) - np.asarray(offsets, dtype=float)
+    err = np.zeros(shifted.shape[0])
+    for i, j in edges:
+        err += np.abs(shifted[:, i] - shifted[:, j])
+    return err
+
+
+def _exceeds(coord: np.ndarray, pf: np.ndarray, gamma: np.ndarray,
+             limits: DivergenceLimits) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    with np.errstate(invalid="ignore"):
+        nonfinite = ~np.all(np.isfinite(gamma), axis=1) | ~np.isfinite(pf)
+        return nonfinite, coord > limits.coord_error, pf > limits.pf_error
+
+
+def _cause(nonfinite: bool, coord: bool, pf_value: float, coord_value: float,
+           limits: DivergenceLimits) -> str:
+    if nonfinite:
+        return "a state is not finite"
+    if coord:
+        return f"coordination error {coord_value:.4g} > limit {limits.coord_error:.4g}"
+    return f"PF error {pf_value:.4g} m > limit {limits.pf_error:.4g} m"
+
+
+class DivergenceMonitor:
+    """Fed one step at a time; `diverged_at` is the sim time of the first divergent step."""
+
+    def __init__(self, limits: DivergenceLimits, edges, offsets):
+        self.limits, self.edges = limits, list(edges)
+        self.offsets = np.asarray(offsets, dtype=float)
+        self.diverged_at: float | None = None
+        self.cause = ""
+
+    def observe(self, t: float, gamma, pf_error) -> bool:
+        """Whether the run diverges at this step for the first time."""
+        if self.diverged_at is not None:
+            return False
+        g = np.asarray(gamma, dtype=float).reshape(1, -1)
+        pf = np.asarray(pf_error, dtype=float).reshape(1, -1).sum(axis=1)
+        coord = coordination_errors(g, self.edges, self.offsets)
+        nonfinite, c, p = _exceeds(coord, pf, g, self.limits)
+        if not (nonfinite[0] or c[0] or p[0]):
+            return False
+        self.diverged_at = float(t)
+        self.cause = _cause(bool(nonfinite[0]), bool(c[0]), float(pf[0]), float(coord[0]),
+                            self.limits)
+        return True
+
+
+def first_divergence(t: np.ndarray, gamma: np.ndarray, pf_error: np.ndarray,
+                     limits: DivergenceLimits, edges, offsets) -> tuple[float | None, str]:
+    """(time, cause) of the first divergent step of (K, n) series, or (None, "")."""
+    pf = np.asarray(pf_error, dtype=float).sum(axis=1)
+    coord = coordination_errors(gamma, edges, offsets)
+    nonfinite, c, p = _exceeds(coord, pf, np.asarray(gamma, dtype=float), limits)
+    hits = np.flatnonzero(nonfinite | c | p)
+    if not len(hits):
+        return None, ""
+    k = int(hits[0])
+    return float(t[k]), _cause(bool(nonfinite[k]), bool(c[k]), float(pf[k]), float(coord[k]),
+                               limits)
