@@ -21,7 +21,7 @@ generated message classes (rclpy is imported lazily there).
 
 `analyze_recording` rebuilds the run's `RunSeries` from the recording alone (`/cpf/scenario`
 gives the scenario) and writes the run folder's summary.json, series.npz and figures through the
-same code as the in-process mode (`cpf_sim.run.write_run_folder`), so a distributed run and a
+same code as the in-process mode (`cpf_sim.rundir.write_run_folder`), so a distributed run and a
 re-plot of its recording produce identical summary.json.
 """
 from __future__ import annotations
@@ -811,7 +811,7 @@ def analyze_recording(path: Path | str | Bag, out_dir: Path | str,
     """summary.json, series.npz and the figures of a recorded (distributed) run into `out_dir`,
     from the recording alone; returns the summary. The distributed run and `cpf bag plot` both
     call this, so they write identical summary.json."""
-    from cpf_sim.run import write_run_folder
+    from cpf_sim.rundir import write_run_folder
 
     series, meta, scenario = _rebuild(path, base_dir)
     if meta["wall_s"] is None:

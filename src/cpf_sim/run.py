@@ -18,8 +18,9 @@ import yaml
 
 from cpf_coordination.config import ConfigError
 
+from .argtypes import positive_float
+from .rundir import write_run_folder
 from .scenario import DEFAULT_SCENARIO, Scenario, load_scenario
-from .tools import positive_float
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -63,21 +64,6 @@ class ProgressLine:
 def default_out(scenario: Scenario) -> Path:
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     return Path("runs") / f"{scenario.name}-{stamp}"
-
-
-def write_run_folder(out: Path, scenario: Scenario, series, mode: str, wall: float) -> dict:
-    """summary.json, series.npz and the figures, all from the series."""
-    from .analysis import summarize, write_summary
-    from .plots import write_figures
-
-    summary = summarize(series, scenario=scenario.name, mode=mode, seed=scenario.seed,
-                        t_final=scenario.t_final, edges=list(scenario.graph.edges),
-                        offsets=scenario.offsets, windows=scenario.windows, wall_s=wall)
-    write_summary(out / "summary.json", summary)
-    series.save(out / "series.npz")
-    write_figures(series, out, edges=list(scenario.graph.edges), offsets=scenario.offsets,
-                  title=scenario.name, windows=scenario.windows)
-    return summary
 
 
 def main(argv=None) -> int:

@@ -22,6 +22,8 @@ import os
 import sys
 import time
 
+from cpf_sim.argtypes import domain_id, non_negative_float
+
 __all__ = ["VerbError", "add_graph_arguments", "GraphNode", "warn", "DEFAULT_SPIN_TIME",
            "QUIET_TIME", "FIND_TIME"]
 
@@ -46,29 +48,6 @@ def warn(text: str) -> None:
     """A warning on stderr (ros2cli prints its WARNING lines on stdout; cpf keeps stdout
     for the data so that it can be piped)."""
     print(text, file=sys.stderr, flush=True)
-
-
-def argument_type(convert, test, expected: str):
-    """An argparse `type=`: `convert(text)`, refused unless `test(value)`; the error says what
-    was expected."""
-    import argparse
-
-    def parse(text: str):
-        try:
-            value = convert(text)
-        except ValueError:
-            value = None
-        if value is None or not test(value):
-            raise argparse.ArgumentTypeError(f"invalid value {text!r}: expected {expected}")
-        return value
-    return parse
-
-
-positive_int = argument_type(int, lambda v: v > 0, "a positive integer")
-unsigned_int = argument_type(int, lambda v: v >= 0, "a non-negative integer")
-positive_float = argument_type(float, lambda v: v > 0, "a positive number")
-non_negative_float = argument_type(float, lambda v: v >= 0, "a non-negative number")
-domain_id = argument_type(int, lambda v: 0 <= v <= 232, "a ROS domain id, an integer in 0..232")
 
 
 def add_graph_arguments(parser) -> None:

@@ -37,8 +37,9 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from . import (VerbError, add_graph_arguments, non_negative_float, positive_float,
-               warn)
+from cpf_sim.argtypes import non_negative_float, positive_float
+
+from . import VerbError, add_graph_arguments, warn
 
 CLOCK_TOPIC = "/clock"
 CLOCK_DEFAULT_HZ = 40.0

@@ -21,8 +21,9 @@ from __future__ import annotations
 import builtins
 import time
 
-from . import (FIND_TIME, GraphNode, VerbError, add_graph_arguments, positive_float,
-               positive_int, unsigned_int, warn)
+from cpf_sim.argtypes import positive_float, positive_int, unsigned_int
+
+from . import FIND_TIME, GraphNode, VerbError, add_graph_arguments, warn
 from .rates import BandwidthWindow, RateWindow, format_bw, format_hz
 
 DEFAULT_TRUNCATE_LENGTH = 128

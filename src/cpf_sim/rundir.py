@@ -1,0 +1,33 @@
+"""The run folder's results (SPEC section 6): summary.json, series.npz and the figures.
+
+One function for both modes: the in-process run writes them from the series it computed,
+a distributed run (and `cpf bag plot`) from the series rebuilt from its recording, so the
+two produce identical summary.json. Part of the ROS-free core: it needs only the scenario,
+the series, the analysis and the plots.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .analysis import summarize, write_summary
+from .scenario import Scenario
+from .series import RunSeries
+
+__all__ = ["write_run_folder"]
+
+
+def write_run_folder(out: Path, scenario: Scenario, series: RunSeries, mode: str,
+                     wall: float) -> dict:
+    """summary.json, series.npz and the figures, all from the series; returns the summary."""
+    # matplotlib takes ~0.5 s to import: only when figures are written, not for
+    # `cpf-run --help` or a refused scenario
+    from .plots import write_figures
+
+    summary = summarize(series, scenario=scenario.name, mode=mode, seed=scenario.seed,
+                        t_final=scenario.t_final, edges=list(scenario.graph.edges),
+                        offsets=scenario.offsets, windows=scenario.windows, wall_s=wall)
+    write_summary(out / "summary.json", summary)
+    series.save(out / "series.npz")
+    write_figures(series, out, edges=list(scenario.graph.edges), offsets=scenario.offsets,
+                  title=scenario.name, windows=scenario.windows)
+    return summary
