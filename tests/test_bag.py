@@ -8,9 +8,11 @@ import re
 import pytest
 import yaml
 
-from cpf_sim.bag import (METADATA_FILE, BagWriter, NotARecording, RecordingError, bag_info,
-                         format_bag_info, iter_messages, offered_qos_yaml, open_bag,
-                         parse_offered_qos)
+from cpf_sim.recording import METADATA_FILE, NotARecording, RecordingError
+from cpf_sim.recording.info import bag_info, format_bag_info
+from cpf_sim.recording.qos import offered_qos_yaml, parse_offered_qos
+from cpf_sim.recording.reader import iter_messages, open_bag
+from cpf_sim.recording.writer import BagWriter
 
 NS = 1_000_000_000
 T0 = 1_765_000_000 * NS          # some epoch time

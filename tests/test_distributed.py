@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cpf_sim.bag import bag_info, iter_messages
+from cpf_sim.recording.info import bag_info
+from cpf_sim.recording.reader import iter_messages
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import load_scenario
 from cpf_sim.series import RunSeries
@@ -191,7 +192,7 @@ def test_stray_packets_are_rejected_counted_and_change_nothing(run_dir):
     of an unknown kind. The relay rejects and counts every one, no node crashes, and the run
     (analysed from its recording, which holds the stray packets too) is the in-process run."""
     import re
-    from cpf_sim.bag import decode
+    from cpf_sim.recording.reader import decode
     t_final = 30.0          # 15 s of wall time at --rate 2
     proc = subprocess.Popen([sys.executable, "-m", "cpf_sim.run", "scenarios/paper_auv3.yaml",
                              "--clock", "realtime", "--rate", "2", "--t-final", str(t_final),

@@ -28,7 +28,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from cpf_sim.bag import bag_info, iter_messages, open_bag
+from cpf_sim.recording.info import bag_info
+from cpf_sim.recording.reader import iter_messages, open_bag
 from cpf_sim.domain import allocate_domain
 from cpf_sim.tools import cli
 from processes import stop, sweep

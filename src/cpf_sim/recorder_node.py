@@ -37,7 +37,8 @@ from cpf_msgs.msg import Ack, RunControl, VehicleStatus
 from cpf_msgs_py import topics
 from cpf_msgs_py.lean_node import LeanNode, run_node
 from cpf_msgs_py.yaml_dump import MessageTypeError, get_message_class
-from cpf_sim.bag import BagWriter, offered_qos_yaml
+from cpf_sim.recording.qos import offered_qos_yaml
+from cpf_sim.recording.writer import BagWriter
 
 CHATTY = frozenset({"/rosout", "/parameter_events"})   # do not delay the end of a recording
 

@@ -56,7 +56,8 @@ def bag_argument(parser) -> None:
 
 def open_recording(path: str):
     """cpf_sim.bag.open_bag, its errors as VerbError."""
-    from cpf_sim.bag import RecordingError, open_bag
+    from cpf_sim.recording import RecordingError
+    from cpf_sim.recording.reader import open_bag
 
     try:
         return open_bag(path)
@@ -68,7 +69,8 @@ def open_recording(path: str):
 
 def recording_info(path: str):
     """(bag, cpf_sim.bag.bag_info of it), errors as VerbError."""
-    from cpf_sim.bag import RecordingError, bag_info
+    from cpf_sim.recording import RecordingError
+    from cpf_sim.recording.info import bag_info
 
     bag = open_recording(path)
     try:
@@ -103,7 +105,7 @@ class InfoVerb:
                                  "topic name")
 
     def main(self, args):
-        from cpf_sim.bag import format_bag_info
+        from cpf_sim.recording.info import format_bag_info
 
         bag, info = recording_info(args.bag_path)
         key = {"name": lambda t: t.name, "type": lambda t: (t.type, t.name),
@@ -374,7 +376,8 @@ class PlotVerb:
     def main(self, args):
         import json
 
-        from cpf_sim.bag import RecordingError, analyze_recording
+        from cpf_sim.recording import RecordingError
+        from cpf_sim.recording.rebuild import analyze_recording
 
         bag = open_recording(args.bag_path)
         note = truncation_note(bag)

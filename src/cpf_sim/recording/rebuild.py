@@ -1,0 +1,180 @@
+"""The run rebuilt from its recording alone, and its run folder (`analyze_recording`).
+
+`/cpf/scenario` gives the scenario (dt, names, steps); every `/<vehicle>/status` one sample
+(t = step * dt exactly), every `/<vehicle>/packets` message one packet (the relay's acceptance
+rule), the last `/relay/stats` the lost count, `/cpf/control` how the run ended. The run
+folder's summary.json, series.npz and figures are then written by the same code as the
+in-process mode (`cpf_sim.rundir`), so a distributed run and a re-plot of its recording
+produce identical summary.json.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+from cpf_msgs.msg import CoordinationPacket, RelayStats, RunControl, VehicleStatus
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import String
+
+from cpf_msgs_py import topics
+from cpf_msgs_py.convert import msg_to_status, packet_from
+from cpf_sim.rundir import write_run_folder
+from cpf_sim.scenario import Scenario, scenario_from_dict
+from cpf_sim.series import RunSeries, SeriesBuilder
+
+from . import IncompleteRecording, RecordingError
+from .reader import Bag, open_bag
+
+__all__ = ["analyze_recording"]
+
+RUN_STATES = {RunControl.RUNNING: "RUNNING", RunControl.DONE: "DONE",
+              RunControl.ABORTED: "ABORTED"}
+
+Messages = list[tuple[int, bytes]]          # (log time ns, CDR bytes) in log-time order
+
+
+def _truncation(bag: Bag) -> str:
+    """'; truncated recording: ...' to end an error message with, '' for a complete bag."""
+    return f"; {bag.note}" if bag.truncated else ""
+
+
+def _scenario(bag: Bag, base_dir: Path | str | None) -> Scenario:
+    """The scenario of the run, from its first /cpf/scenario message. Files it names are
+    resolved against `base_dir`, default: the recorder's `cpf.base_dir`, else the run folder."""
+    first = next(iter(bag.messages([topics.SCENARIO])), None)
+    if first is None:
+        raise IncompleteRecording(f"{bag.path}: the recording holds no {topics.SCENARIO} "
+                                  f"message, so the run cannot be rebuilt from it"
+                                  f"{_truncation(bag)}")
+    data = yaml.safe_load(deserialize_message(first[3], String).data)
+    if not isinstance(data, dict):
+        raise RecordingError(f"{bag.path}: {topics.SCENARIO} does not hold a scenario mapping")
+    if base_dir is None:
+        candidates = [bag.custom_data.get("cpf.base_dir")]
+        if bag.directory is not None:
+            candidates += [bag.directory.parent]
+        base_dir = next((Path(c) for c in candidates if c and Path(c).is_dir()), Path.cwd())
+    return scenario_from_dict(data, f"{bag.path} ({topics.SCENARIO})", Path(base_dir))
+
+
+def _messages_by_topic(bag: Bag, names: list[str]) -> dict[str, Messages]:
+    """One pass over the recording: the messages of the topics `names`, sorted by topic."""
+    by_topic: dict[str, Messages] = {name: [] for name in names}
+    for topic, _type, t, data in bag.messages(names):
+        by_topic[topic].append((t, data))
+    return by_topic
+
+
+def _add_vehicle(builder: SeriesBuilder, bag: Bag, scenario: Scenario, i: int,
+                 by_topic: dict[str, Messages]) -> None:
+    """Vehicle i's statuses and the packets the relay accepted from it."""
+    name, n_steps = scenario.names[i], scenario.n_steps
+    status_topic = topics.status_topic(name)
+    for _t, data in by_topic[status_topic]:
+        msg = deserialize_message(data, VehicleStatus)
+        if msg.vehicle != i or (msg.name and msg.name != name):
+            raise RecordingError(f"{bag.path}: {status_topic} carries a status of vehicle "
+                                 f"{msg.vehicle} ({msg.name!r}); expected {i} ({name!r})")
+        if not 0 <= msg.step < n_steps:
+            raise RecordingError(f"{bag.path}: {status_topic} at step {msg.step}, outside "
+                                 f"the run's steps 0..{n_steps - 1}")
+        builder.add_status(msg_to_status(msg, scenario.dt))
+    for _t, data in by_topic[topics.packets_topic(name)]:
+        msg = deserialize_message(data, CoordinationPacket)
+        packet = packet_from(msg, i, scenario.dt)     # the relay's rule: it forwarded only these
+        if packet is not None and 0 <= msg.step < n_steps:
+            builder.add_packet(msg.step, packet)
+
+
+def _series_builder(bag: Bag, scenario: Scenario,
+                    by_topic: dict[str, Messages]) -> SeriesBuilder:
+    """Every recorded status and packet of the run, and the relay's lost count."""
+    builder = SeriesBuilder(scenario.names, scenario.n_steps, scenario.dt)
+    for i in range(len(scenario.names)):
+        _add_vehicle(builder, bag, scenario, i, by_topic)
+    stats = by_topic[topics.RELAY_STATS]
+    if stats:
+        builder.lost = int(deserialize_message(stats[-1][1], RelayStats).lost)
+    return builder
+
+
+@dataclass(frozen=True)
+class _RunEnd:
+    """How the recorded run ended, from /cpf/control: the first state other than RUNNING (else
+    the last message); state None when nothing was recorded on /cpf/control."""
+
+    state: str | None
+    log_ns: int | None = None       # log time of that message
+    last_step: int | None = None
+    reason: str = ""
+
+
+def _run_end(control: Messages) -> _RunEnd:
+    final = None
+    for t, data in control:
+        msg = deserialize_message(data, RunControl)
+        if msg.state != RunControl.RUNNING:
+            final = (t, msg)
+            break
+    if final is None and control:
+        final = (control[-1][0], deserialize_message(control[-1][1], RunControl))
+    if final is None:
+        return _RunEnd(None)
+    t, msg = final
+    return _RunEnd(RUN_STATES.get(msg.state, str(msg.state)), t, int(msg.last_step), msg.reason)
+
+
+def _why_incomplete(end: _RunEnd) -> str:
+    """Why a recording may lack statuses, from how the run ended ('' when it ended DONE)."""
+    if end.state == "ABORTED":
+        return f"; the run was aborted after step {end.last_step}: {end.reason}"
+    if end.state is None:
+        return f"; it holds no {topics.CONTROL} message (the run did not end normally)"
+    if end.state == "RUNNING":
+        return "; the run never reached DONE"
+    return ""
+
+
+def _wall_time(bag: Bag, steps: Messages, end: _RunEnd) -> float | None:
+    """Log time of RunControl DONE minus that of the first /cpf/step, s (no DONE recorded: up
+    to the last message); None without a /cpf/step."""
+    if not steps:
+        return None
+    stop_ns = end.log_ns if end.state == "DONE" else bag.end_ns
+    return (stop_ns - steps[0][0]) / 1e9
+
+
+def _rebuild(bag: Bag, base_dir: Path | str | None
+             ) -> tuple[Scenario, RunSeries, float | None]:
+    """(scenario, series, wall time) of a recording; raises IncompleteRecording, naming the
+    first missing status, when the recording does not hold the whole run."""
+    scenario = _scenario(bag, base_dir)
+    names = [topics.STEP, topics.CONTROL, topics.RELAY_STATS]
+    for name in scenario.names:
+        names += [topics.status_topic(name), topics.packets_topic(name)]
+    by_topic = _messages_by_topic(bag, names)
+    builder = _series_builder(bag, scenario, by_topic)
+    end = _run_end(by_topic[topics.CONTROL])
+    try:
+        series = builder.finish()
+    except ValueError as exc:
+        raise IncompleteRecording(f"{bag.path}: {exc}{_why_incomplete(end)}"
+                                  f"{_truncation(bag)}") from None
+    return scenario, series, _wall_time(bag, by_topic[topics.STEP], end)
+
+
+def analyze_recording(path: Path | str | Bag, out_dir: Path | str,
+                      base_dir: Path | str | None = None) -> dict:
+    """summary.json, series.npz and the figures of a recorded (distributed) run into `out_dir`,
+    from the recording alone; returns the summary. The distributed run and `cpf bag plot` both
+    call this, so they write identical summary.json. Raises IncompleteRecording when the
+    recording does not hold the whole run."""
+    bag = open_bag(path)
+    scenario, series, wall_s = _rebuild(bag, base_dir)
+    if wall_s is None:
+        raise IncompleteRecording(f"{bag.path}: no {topics.STEP} message, so the run's wall "
+                                  f"time is unknown")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    return write_run_folder(out, scenario, series, "distributed", wall_s)
