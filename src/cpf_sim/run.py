@@ -90,8 +90,8 @@ def main(argv=None) -> int:
         series, wall = run_inprocess(scenario, ProgressLine(scenario))
         summary = write_run_folder(out, scenario, series, args.mode, wall)
     else:
-        from .recording.rebuild import analyze_recording
         from .distributed import RunFailed, run_distributed
+        from .recording.rebuild import analyze_recording
         try:
             recording = run_distributed(scenario, out, ProgressLine(scenario), mode=args.clock,
                                         rate=args.rate)

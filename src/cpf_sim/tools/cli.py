@@ -4,27 +4,45 @@
     cpf node list ...
     cpf bag info|play|plot ...
 
-Each verb is a small class (`add_arguments(parser)`, `main(args)`); `main` returns 0 / None
-on success or an error message, which is printed to stderr with exit status 1 — like ros2cli.
-Ctrl-C ends any verb without a traceback with exit status 2 (`signal.SIGINT`), as ros2cli's
-`main` returns.
+Each command is a package whose `VERBS` are classes (`add_arguments(parser)`, `main(args)`);
+`main` returns 0 / None on success or an error message, which is printed to stderr with exit
+status 1 — like ros2cli. Ctrl-C ends any verb without a traceback with exit status 2
+(`signal.SIGINT`), as ros2cli's `main` returns. Only the command named on the command line is
+loaded (as ros2cli loads its extensions on demand), so `cpf --help` imports no verb.
 """
 from __future__ import annotations
 
 import argparse
+import importlib
 import signal
 import sys
+
+from . import VerbError
+
+__all__ = ["COMMANDS", "build_parser", "main"]
 
 COMMANDS = {
     "topic": ("Various topic related sub-commands", "cpf_sim.tools.topic"),
     "node": ("Various node related sub-commands", "cpf_sim.tools.node"),
-    "bag": ("Various rosbag related sub-commands (cpf recordings)", "cpf_sim.tools.bagverbs"),
+    "bag": ("Various rosbag related sub-commands (cpf recordings)", "cpf_sim.tools.bag"),
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
-    import importlib
+def _add_verbs(command_parser, module_name: str) -> None:
+    """One sub-parser per verb of the command: help = the first line of the verb's docstring."""
+    module = importlib.import_module(module_name)
+    verbs = command_parser.add_subparsers(title="Commands", metavar="<verb>", dest="_verb_name")
+    for verb_cls in module.VERBS:
+        verb = verb_cls()
+        doc = (verb_cls.__doc__ or "").strip().splitlines()[0]
+        vp = verbs.add_parser(verb.name, help=doc, description=doc,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+        verb.add_arguments(vp)
+        vp.set_defaults(_verb=verb)
 
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of `cpf`, with the verbs of `command` (None: of every command)."""
     parser = argparse.ArgumentParser(
         prog="cpf", formatter_class=argparse.RawDescriptionHelpFormatter,
         description="cpf is the command-line tool of the cpf ROS 2 system: the parts of "
@@ -32,25 +50,18 @@ def build_parser() -> argparse.ArgumentParser:
                     "flags and output.")
     commands = parser.add_subparsers(title="Commands", metavar="<command>", dest="_command")
     for cmd, (help_text, module_name) in COMMANDS.items():
-        module = importlib.import_module(module_name)
         cp = commands.add_parser(cmd, help=help_text, description=help_text,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
         cp.set_defaults(_command_parser=cp)
-        verbs = cp.add_subparsers(title="Commands", metavar="<verb>", dest="_verb_name")
-        for verb_cls in module.VERBS:
-            verb = verb_cls()
-            doc = (verb_cls.__doc__ or "").strip().splitlines()[0]
-            vp = verbs.add_parser(verb.name, help=doc, description=doc,
-                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-            verb.add_arguments(vp)
-            vp.set_defaults(_verb=verb)
+        if command is None or command == cmd:
+            _add_verbs(cp, module_name)
     return parser
 
 
 def main(argv=None) -> int:
-    from . import VerbError
-
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    named = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(named if named in COMMANDS else "")
     args = parser.parse_args(argv)
     if getattr(args, "_command", None) is None:
         parser.print_help()
@@ -66,10 +77,8 @@ def main(argv=None) -> int:
     except (VerbError, RuntimeError) as e:
         rc = str(e)
     except BrokenPipeError:         # e.g. `cpf topic echo /x | head`
-        try:
-            sys.stdout = None
-        finally:
-            return 0
+        sys.stdout = None           # nothing more can be written; nor flushed at exit
+        return 0
     if isinstance(rc, str):
         print(rc, file=sys.stderr)
         return 1

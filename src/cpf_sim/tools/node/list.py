@@ -1,11 +1,16 @@
-"""`cpf node list`: ros2node's list verb, same flags and output."""
+"""`cpf node list`: ros2node's list verb, same flags and output.
+
+Waits for discovery first (see `GraphNode.settle`): the list is printed once the graph has
+not changed for a while, so that a slow-to-appear node is in it.
+"""
 from __future__ import annotations
 
 import sys
 
-from . import GraphNode, add_graph_arguments
+from ..graph import GraphNode, add_graph_arguments
+from .api import get_node_names
 
-HIDDEN_NODE_PREFIX = "_"
+__all__ = ["ListVerb"]
 
 
 class ListVerb:
@@ -21,12 +26,9 @@ class ListVerb:
         add_graph_arguments(parser)
 
     def main(self, args):
-        with GraphNode(args) as g:
-            g.discover()
-            names = [
-                ns + ("" if ns.endswith("/") else "/") + name
-                for name, ns in g.node.get_node_names_and_namespaces()
-                if args.all or (name and not name.startswith(HIDDEN_NODE_PREFIX))]
+        with GraphNode(args) as graph:
+            graph.settle()
+            names = get_node_names(node=graph.node, include_hidden_nodes=args.all)
         if args.count_nodes:
             print(len(names))
         elif names:
@@ -36,6 +38,3 @@ class ListVerb:
                       "name, which can have unintended side effects.", file=sys.stderr)
             print(*names, sep="\n")
         return 0
-
-
-VERBS = [ListVerb]
