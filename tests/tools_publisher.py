@@ -24,15 +24,18 @@ import argparse
 import json
 import sys
 import time
-
-import yaml
+from dataclasses import dataclass
 
 import rclpy
+import yaml
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
 
+from cpf_msgs_py import topics
 from cpf_msgs_py.yaml_dump import get_message_class
 
 
@@ -49,7 +52,7 @@ def set_fields(msg, values: dict, n: int) -> None:
             setattr(msg, name, value)
 
 
-def main(argv=None) -> int:
+def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser()
     p.add_argument("--node", default="tools_publisher")
     p.add_argument("--pub", nargs="+", action="append", default=[],
@@ -61,92 +64,115 @@ def main(argv=None) -> int:
     p.add_argument("--use-sim-time", action="store_true")
     p.add_argument("--qos", choices=("reliable", "best_effort"), default="reliable")
     p.add_argument("--count", type=int, default=None)
-    args = p.parse_args(argv)
+    return p.parse_args(argv)
 
-    rclpy.init()
-    overrides = [Parameter("use_sim_time", Parameter.Type.BOOL, True)] if args.use_sim_time \
-        else []
-    node = Node(args.node, parameter_overrides=overrides)
-    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE
-                     if args.qos == "reliable" else ReliabilityPolicy.BEST_EFFORT)
 
-    pubs = []
-    for spec in args.pub:
-        topic, type_name, rate = spec[0], spec[1], float(spec[2])
-        fields = yaml.safe_load(spec[3]) if len(spec) > 3 else {}
-        cls = get_message_class(type_name)
-        pubs.append({"pub": node.create_publisher(cls, topic, qos), "cls": cls,
-                     "period": 1.0 / rate, "fields": fields or {}, "n": 0, "next": 0.0})
+@dataclass
+class Publication:
+    """One --pub: its publisher, message fields and schedule."""
 
-    dump = open(args.dump, "a", buffering=1) if args.dump else None
+    pub: object
+    cls: type
+    period: float                 # s
+    fields: dict
+    n: int = 0                    # messages published so far
+    next: float = 0.0             # when the next one is due (wall s, or sim ns with a clock)
 
-    def make_cb(topic):
-        def cb(data: bytes):
-            if dump is not None:
-                dump.write(json.dumps({"topic": topic, "data": data.hex(),
-                                       "now_ns": node.get_clock().now().nanoseconds}) + "\n")
-        return cb
 
-    sub_qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL,
-                         reliability=ReliabilityPolicy.RELIABLE)
-    for topic, type_name in args.sub:
-        node.create_subscription(get_message_class(type_name), topic, make_cb(topic),
-                                 sub_qos, raw=True)
+class ToolsPublisher:
+    """The node: its publications, subscriptions (dumped) and, with --clock-factor, /clock."""
 
-    def publish(entry):
-        if args.count is not None and entry["n"] >= args.count:
+    def __init__(self, args: argparse.Namespace):
+        self.args = args
+        overrides = [Parameter("use_sim_time", Parameter.Type.BOOL, True)] \
+            if args.use_sim_time else []
+        self.node = Node(args.node, parameter_overrides=overrides)
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE
+                         if args.qos == "reliable" else ReliabilityPolicy.BEST_EFFORT)
+        self.publications = []
+        for spec in args.pub:
+            topic, type_name, rate = spec[0], spec[1], float(spec[2])
+            fields = yaml.safe_load(spec[3]) if len(spec) > 3 else {}
+            cls = get_message_class(type_name)
+            self.publications.append(Publication(self.node.create_publisher(cls, topic, qos),
+                                                 cls, 1.0 / rate, fields or {}))
+        self.dump = open(args.dump, "a", buffering=1) if args.dump else None
+        sub_qos = topics.lockstep_qos()        # every message, whatever the scheduling
+        for topic, type_name in args.sub:
+            self.node.create_subscription(get_message_class(type_name), topic,
+                                          self._dumper(topic), sub_qos, raw=True)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+
+    def _dumper(self, topic: str):
+        def dump(data: bytes) -> None:
+            if self.dump is not None:
+                self.dump.write(json.dumps({"topic": topic, "data": data.hex(), "now_ns":
+                                            self.node.get_clock().now().nanoseconds}) + "\n")
+        return dump
+
+    def publish(self, entry: Publication) -> None:
+        if self.args.count is not None and entry.n >= self.args.count:
             return
-        msg = entry["cls"]()
-        set_fields(msg, entry["fields"], entry["n"])
-        entry["pub"].publish(msg)
-        entry["n"] += 1
+        msg = entry.cls()
+        set_fields(msg, entry.fields, entry.n)
+        entry.pub.publish(msg)
+        entry.n += 1
 
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
+    def run_in_wall_time(self) -> None:
+        start = time.monotonic()
+        for e in self.publications:
+            e.next = start
+        while rclpy.ok():
+            now = time.monotonic()
+            for e in self.publications:
+                if now >= e.next:
+                    self.publish(e)
+                    e.next += e.period
+            due = min((e.next for e in self.publications), default=now + 0.1)
+            self.executor.spin_once(timeout_sec=max(0.0, min(0.05, due - time.monotonic())))
+
+    def run_in_sim_time(self, factor: float, step: float) -> None:
+        """Publish /clock: sim time advances by `step` every step / factor wall seconds; each
+        publication right after the /clock message of its instant."""
+        clock_pub = self.node.create_publisher(Clock, topics.CLOCK, QoSProfile(depth=10))
+        step_ns = round(step * 1e9)
+        wall_next = time.monotonic()
+        k = 0
+        for e in self.publications:
+            e.next = 0
+        while rclpy.ok():
+            k += 1
+            t_ns = k * step_ns
+            clock_pub.publish(Clock(clock=Time(nanoseconds=t_ns).to_msg()))
+            for e in self.publications:
+                if t_ns >= e.next:
+                    self.publish(e)
+                    e.next += round(e.period * 1e9)
+            wall_next += step / factor
+            while (left := wall_next - time.monotonic()) > 0:
+                self.executor.spin_once(timeout_sec=left)
+
+    def close(self) -> None:
+        if self.dump is not None:
+            self.dump.close()
+        self.node.destroy_node()
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    rclpy.init()
+    node = ToolsPublisher(args)
     print("READY", flush=True)
     try:
         if args.clock_factor is None:
-            start = time.monotonic()
-            for e in pubs:
-                e["next"] = start
-            while rclpy.ok():
-                now = time.monotonic()
-                for e in pubs:
-                    if now >= e["next"]:
-                        publish(e)
-                        e["next"] += e["period"]
-                due = min((e["next"] for e in pubs), default=now + 0.1)
-                executor.spin_once(timeout_sec=max(0.0, min(0.05, due - time.monotonic())))
+            node.run_in_wall_time()
         else:
-            from rosgraph_msgs.msg import Clock
-
-            clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(depth=10))
-            step_ns = round(args.clock_step * 1e9)
-            wall_step = args.clock_step / args.clock_factor
-            k = 0
-            for e in pubs:
-                e["next"] = 0
-            wall_next = time.monotonic()
-            while rclpy.ok():
-                k += 1
-                t_ns = k * step_ns
-                clock_pub.publish(Clock(clock=rclpy.time.Time(nanoseconds=t_ns).to_msg()))
-                for e in pubs:
-                    if t_ns >= e["next"]:
-                        publish(e)
-                        e["next"] += round(e["period"] * 1e9)
-                wall_next += wall_step
-                while True:
-                    left = wall_next - time.monotonic()
-                    if left <= 0:
-                        break
-                    executor.spin_once(timeout_sec=left)
+            node.run_in_sim_time(args.clock_factor, args.clock_step)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if dump is not None:
-            dump.close()
-        node.destroy_node()
+        node.close()
         rclpy.try_shutdown()
     return 0
 
