@@ -1,19 +1,26 @@
-"""cpf_sim.bag: recordings written by BagWriter read back by cpf and by other ros2 MCAP tools
-(mcap_ros2, rosbags); rosbag2 version-9 metadata; truncated files and things that are not
-recordings. No ROS graph is joined (rclpy is used only to serialize messages)."""
+"""cpf_sim.recording: recordings written by BagWriter read back by cpf and by other ros2 MCAP
+tools (mcap_ros2, rosbags); rosbag2 version-9 metadata; truncated files and things that are not
+recordings; the run rebuilt from a recording. No ROS graph is joined (rclpy is used only to
+serialize messages)."""
 from __future__ import annotations
 
+import json
 import re
+from pathlib import Path
 
 import pytest
 import yaml
 
-from cpf_sim.recording import METADATA_FILE, NotARecording, RecordingError
+from cpf_msgs_py import topics
+from cpf_sim.recording import METADATA_FILE, IncompleteRecording, NotARecording, RecordingError
 from cpf_sim.recording.info import bag_info, format_bag_info
 from cpf_sim.recording.qos import offered_qos_yaml, parse_offered_qos
 from cpf_sim.recording.reader import iter_messages, open_bag
+from cpf_sim.recording.rebuild import analyze_recording
 from cpf_sim.recording.writer import BagWriter
+from cpf_sim.scenario import load_scenario
 
+ROOT = Path(__file__).resolve().parents[1]
 NS = 1_000_000_000
 T0 = 1_765_000_000 * NS          # some epoch time
 STATUS = "cpf_msgs/msg/VehicleStatus"
@@ -322,3 +329,80 @@ def test_not_a_recording(tmp_path):
         open_bag(tmp_path / "rec")
     # all of them are RecordingErrors (what the cpf bag verbs turn into one-line errors)
     assert issubclass(NotARecording, RecordingError)
+
+
+# -- the run rebuilt from its recording ---------------------------------------------------------
+SHORT_RUN = load_scenario(ROOT / "scenarios" / "paper_auv3.yaml", t_final=0.1)   # 3 steps
+
+
+def write_run(directory, statuses, control=None, scenario=True):
+    """A recording of SHORT_RUN: /cpf/scenario, one /cpf/step per step (0.1 s apart), the
+    statuses [(topic vehicle name, status vehicle index, step)] and, last, a RunControl
+    (state, last_step, reason)."""
+    from cpf_msgs.msg import RunControl, Step, VehicleStatus
+
+    t = T0
+    with BagWriter(directory) as w:
+        channels = {}
+
+        def write(topic, type_name, msg):
+            nonlocal t
+            if topic not in channels:
+                channels[topic] = w.add_topic(topic, type_name)
+            w.write(channels[topic], serialize(msg), t)
+            t += NS // 10
+
+        if scenario:
+            write(topics.SCENARIO, STRING, string(yaml.safe_dump(SHORT_RUN.data)))
+        for k in range(SHORT_RUN.n_steps):
+            write(topics.STEP, "cpf_msgs/msg/Step", Step(step=k))
+            for name, index, step in statuses:
+                if step == k:
+                    write(topics.status_topic(name), STATUS,
+                          VehicleStatus(step=step, vehicle=index, name=name))
+        if control is not None:
+            state, last_step, reason = control
+            write(topics.CONTROL, "cpf_msgs/msg/RunControl",
+                  RunControl(state=state, last_step=last_step, reason=reason))
+
+
+def every_status():
+    return [(name, i, k) for k in range(SHORT_RUN.n_steps)
+            for i, name in enumerate(SHORT_RUN.names)]
+
+
+def test_analyze_recording_rebuilds_the_run(tmp_path):
+    from cpf_msgs.msg import RunControl
+
+    write_run(tmp_path / "recording", every_status(), (RunControl.DONE, 2, ""))
+    summary = analyze_recording(tmp_path / "recording", tmp_path / "replot")
+    assert summary["mode"] == "distributed" and summary["steps"] == SHORT_RUN.n_steps
+    n = 1 + SHORT_RUN.n_steps * (1 + len(SHORT_RUN.names))     # messages before DONE
+    assert summary["wall_s"] == pytest.approx((n - 1) * 0.1)   # from the first step to DONE
+    assert json.loads((tmp_path / "replot" / "summary.json").read_text()) == summary
+    assert (tmp_path / "replot" / "series.npz").is_file()
+
+
+def test_analyze_recording_says_why_the_run_cannot_be_rebuilt(tmp_path):
+    from cpf_msgs.msg import RunControl
+
+    write_run(tmp_path / "no_scenario", every_status(), scenario=False)
+    with pytest.raises(IncompleteRecording, match=r"holds no /cpf/scenario message"):
+        analyze_recording(tmp_path / "no_scenario", tmp_path / "out")
+
+    only_auv1 = [s for s in every_status() if s[0] == "auv1"]
+    write_run(tmp_path / "aborted", only_auv1, (RunControl.ABORTED, 1, "test stop"))
+    with pytest.raises(IncompleteRecording, match=r"no status of auv2 at step 0 \(6 records "
+                                                  r"missing\); the run was aborted after step "
+                                                  r"1: test stop$"):
+        analyze_recording(tmp_path / "aborted", tmp_path / "out")
+
+    write_run(tmp_path / "no_end", only_auv1)
+    with pytest.raises(IncompleteRecording, match=r"holds no /cpf/control message"):
+        analyze_recording(tmp_path / "no_end", tmp_path / "out")
+
+    swapped = [("auv1", 1, 0)] + every_status()[1:]
+    write_run(tmp_path / "swapped", swapped, (RunControl.DONE, 2, ""))
+    with pytest.raises(RecordingError, match=r"/auv1/status carries a status of vehicle 1"):
+        analyze_recording(tmp_path / "swapped", tmp_path / "out")
+    assert not (tmp_path / "out").exists()
