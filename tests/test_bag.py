@@ -10,6 +10,13 @@ from pathlib import Path
 
 import pytest
 import yaml
+from cpf_msgs.msg import RunControl, Step, VehicleStatus
+from mcap.reader import make_reader
+from mcap_ros2.reader import read_ros2_messages
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from std_msgs.msg import String
 
 from cpf_msgs_py import topics
 from cpf_sim.recording import METADATA_FILE, IncompleteRecording, NotARecording, RecordingError
@@ -40,8 +47,6 @@ RELIABLE_VOLATILE = dict(RELIABLE_LATCHED, durability="volatile", lifespan={"sec
 
 
 def status(step: int):
-    from cpf_msgs.msg import VehicleStatus
-
     m = VehicleStatus()
     m.header.frame_id = "world"
     m.header.stamp.sec, m.header.stamp.nanosec = divmod(step * 50_000_000, NS)
@@ -55,14 +60,10 @@ def status(step: int):
 
 
 def string(text: str):
-    from std_msgs.msg import String
-
     return String(data=text)
 
 
 def serialize(msg) -> bytes:
-    from rclpy.serialization import serialize_message
-
     return serialize_message(msg)
 
 
@@ -132,9 +133,6 @@ def test_bagwriter_round_trip(tmp_path):
             "Type: std_msgs/msg/String | Count: 5 | Serialization Format: cdr\n") in text
     assert "\nDuration:          1.950000000s\n" in text
 
-    from cpf_msgs.msg import VehicleStatus
-    from rclpy.serialization import deserialize_message
-
     first = deserialize_message(got[0][3], VehicleStatus)
     assert (first.step, first.name, list(first.estimates)) == (0, "auv2", [0.0, 0.0])
 
@@ -180,8 +178,6 @@ def test_metadata_yaml_is_rosbag2_version_9(tmp_path):
     assert topics["/chatter"]["topic_metadata"]["offered_qos_profiles"] == [RELIABLE_LATCHED] * 2
 
     # inside the MCAP file, as rosbag2_storage_mcap writes it
-    from mcap.reader import make_reader
-
     with open(tmp_path / "rec" / "rec_0.mcap", "rb") as f:
         reader = make_reader(f)
         assert reader.get_header().profile == "ros2"
@@ -201,8 +197,6 @@ def test_metadata_yaml_is_rosbag2_version_9(tmp_path):
 
 # -- other tools --------------------------------------------------------------------------------
 def test_decodes_with_mcap_ros2(tmp_path):
-    from mcap_ros2.reader import read_ros2_messages
-
     written = write_bag(tmp_path / "rec")
     got = list(read_ros2_messages(str(tmp_path / "rec" / "rec_0.mcap")))
     assert [(m.channel.topic, m.schema.name, m.log_time_ns) for m in got] == \
@@ -218,9 +212,6 @@ def test_decodes_with_mcap_ros2(tmp_path):
 
 
 def test_decodes_with_rosbags(tmp_path):
-    from rosbags.rosbag2 import Reader
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
     written = write_bag(tmp_path / "rec")
     store = get_typestore(Stores.ROS2_JAZZY)
     with Reader(tmp_path / "rec") as reader:       # parses metadata.yaml (version 9)
@@ -248,8 +239,6 @@ NOTE = re.compile(r"truncated recording: read (\d+) messages up to \w{3} [ \d]\d
 
 def chunk_spans(mcap) -> list[tuple[int, int]]:
     """(start offset, length) of every chunk of a complete .mcap, from its chunk index."""
-    from mcap.reader import make_reader
-
     with open(mcap, "rb") as f:
         summary = make_reader(f).get_summary()
     return sorted((c.chunk_start_offset, c.chunk_length) for c in summary.chunk_indexes)
@@ -339,8 +328,6 @@ def write_run(directory, statuses, control=None, scenario=True):
     """A recording of SHORT_RUN: /cpf/scenario, one /cpf/step per step (0.1 s apart), the
     statuses [(topic vehicle name, status vehicle index, step)] and, last, a RunControl
     (state, last_step, reason)."""
-    from cpf_msgs.msg import RunControl, Step, VehicleStatus
-
     t = T0
     with BagWriter(directory) as w:
         channels = {}
@@ -372,8 +359,6 @@ def every_status():
 
 
 def test_analyze_recording_rebuilds_the_run(tmp_path):
-    from cpf_msgs.msg import RunControl
-
     write_run(tmp_path / "recording", every_status(), (RunControl.DONE, 2, ""))
     summary = analyze_recording(tmp_path / "recording", tmp_path / "replot")
     assert summary["mode"] == "distributed" and summary["steps"] == SHORT_RUN.n_steps
@@ -384,8 +369,6 @@ def test_analyze_recording_rebuilds_the_run(tmp_path):
 
 
 def test_analyze_recording_says_why_the_run_cannot_be_rebuilt(tmp_path):
-    from cpf_msgs.msg import RunControl
-
     write_run(tmp_path / "no_scenario", every_status(), scenario=False)
     with pytest.raises(IncompleteRecording, match=r"holds no /cpf/scenario message"):
         analyze_recording(tmp_path / "no_scenario", tmp_path / "out")

@@ -18,6 +18,8 @@ from collections import Counter
 
 import pytest
 import yaml
+from geometry_msgs.msg import PoseStamped
+from rclpy.serialization import serialize_message
 
 from cpf_sim.domain import allocate_domain
 from processes import stop
@@ -141,9 +143,6 @@ def test_topic_info_counts_publishers_and_subscribers(graph):
 
 
 def test_topic_bw_reports_the_serialized_size(graph):
-    from geometry_msgs.msg import PoseStamped
-    from rclpy.serialization import serialize_message
-
     p = subprocess.Popen([sys.executable, *CLI, "topic", "bw", "/cpf_test/pose"], env=graph,
                          text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          start_new_session=True)

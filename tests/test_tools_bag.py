@@ -20,9 +20,16 @@ from pathlib import Path
 
 import pytest
 import yaml
+from rclpy.duration import Duration
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rosbags.rosbag2 import Reader
+from rosgraph_msgs.msg import Clock
 
 from cpf_sim.recording.info import bag_info
 from cpf_sim.recording.reader import iter_messages, open_bag
+from cpf_sim.tools.bag.player import qos_for_playback
+from cpf_sim.tools.bag.plot import default_plot_dir
 from processes import sweep
 from tools_cli import GUARD_S, PUBLISHER, ROOT, SPIN, Lines, cli_main, run_cli
 
@@ -70,8 +77,6 @@ def parse_bag_info(text: str) -> dict:
 
 
 def test_bag_info_lists_every_topic_with_the_right_counts(run_folder, capsys):
-    from rosbags.rosbag2 import Reader
-
     rc, out, err = cli_main(capsys, "bag", "info", run_folder)
     assert rc == 0, err
     info = parse_bag_info(out)
@@ -150,8 +155,6 @@ def test_bag_errors_are_clear(run_folder, tmp_path, capsys):
 
 
 def test_bag_plot_reproduces_the_runs_summary(run_folder, tmp_path, capsys):
-    from cpf_sim.tools.bag.plot import default_plot_dir
-
     original = (run_folder / "summary.json").read_bytes()
     rc, out, err = cli_main(capsys, "bag", "plot", run_folder / "recording", "--out",
                             tmp_path / "replot")
@@ -223,9 +226,6 @@ def test_bag_play_delivers_every_recorded_message_in_order(run_folder, spawn, ro
 
     # /clock: the recording's log time, from its start to its end, never going back; the
     # listener (use_sim_time) runs on it
-    from rclpy.serialization import deserialize_message
-    from rosgraph_msgs.msg import Clock
-
     clocks = [deserialize_message(bytes.fromhex(rec["data"]), Clock).clock
               for rec in got["/clock"]]
     ns = [c.sec * 10**9 + c.nanosec for c in clocks]
@@ -251,10 +251,6 @@ def test_bag_play_delivers_every_recorded_message_in_order(run_folder, spawn, ro
 def test_bag_play_offers_the_recorded_qos(run_folder, capsys):
     """rosbag2's rule: the recorded profile when all publishers offered the same one
     (reliable / transient local where recorded), else reliable + volatile, with a warning."""
-    from rclpy.duration import Duration
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
-
-    from cpf_sim.tools.bag.player import qos_for_playback
 
     info = bag_info(run_folder)
     latched = qos_for_playback("/cpf/scenario", info.topic("/cpf/scenario").offered_qos_profiles)

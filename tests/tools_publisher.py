@@ -1,22 +1,11 @@
-"""A helper node the `cpf` tool tests spawn (on the test's ROS domain).
+"""A helper node the `cpf` tool tests spawn (on the test's ROS domain):
 
-    python tests/tools_publisher.py --node NAME
-        [--pub TOPIC TYPE RATE [FIELDS_YAML]]...   publish TYPE on TOPIC at RATE Hz
-        [--sub TOPIC TYPE]...                       subscribe (for subscriber counts)
-        [--clock-factor F] [--clock-step S]         publish /clock, sim time F x wall
-        [--dump FILE] [--use-sim-time]              write what the subscriptions get
-        [--qos reliable|best_effort] [--count N]
+    python tests/tools_publisher.py --node NAME [--pub TOPIC TYPE RATE [FIELDS_YAML]]...
+        [--sub TOPIC TYPE]... [--clock-factor F] [--clock-step S] [--dump FILE]
+        [--use-sim-time] [--qos reliable|best_effort] [--count N]
 
-- Publications: FIELDS_YAML (a YAML mapping, e.g. '{data: hello}') sets message fields; in a
-  string field the text '{n}' is replaced by the message's index (0, 1, ...). Without
-  --clock-factor the rate is in wall time. With it, the node publishes /clock itself: sim time
-  advances by --clock-step every clock-step / F wall seconds, and each publication is made
-  every 1/RATE s of *sim* time, right after the /clock message of that instant.
-- --count N: stop each publication after N messages (the node stays up).
-- --dump FILE: every message a subscription receives (and /clock, when subscribed) is appended
-  to FILE as a JSON line {"topic", "data" (CDR bytes as hex), "now_ns"} — now_ns is the node's
-  clock (sim time with --use-sim-time).
-- Prints "READY" on stdout once every publisher and subscription exists.
+Prints "READY" on stdout once every publisher and subscription exists; `--help` says what
+each option does.
 """
 from __future__ import annotations
 
@@ -53,17 +42,28 @@ def set_fields(msg, values: dict, n: int) -> None:
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser()
-    p.add_argument("--node", default="tools_publisher")
+    p = argparse.ArgumentParser(description="A helper node the cpf tool tests spawn.")
+    p.add_argument("--node", default="tools_publisher", help="node name")
     p.add_argument("--pub", nargs="+", action="append", default=[],
-                   metavar="TOPIC TYPE RATE [FIELDS]")
-    p.add_argument("--sub", nargs=2, action="append", default=[], metavar=("TOPIC", "TYPE"))
-    p.add_argument("--clock-factor", type=float, default=None)
-    p.add_argument("--clock-step", type=float, default=0.01)
-    p.add_argument("--dump", default=None)
+                   metavar="TOPIC TYPE RATE [FIELDS]",
+                   help="publish TYPE on TOPIC at RATE Hz (of sim time with --clock-factor); "
+                        "FIELDS, a YAML mapping (e.g. '{data: hello}'), sets message fields, "
+                        "'{n}' in a string field is replaced by the message's index")
+    p.add_argument("--sub", nargs=2, action="append", default=[], metavar=("TOPIC", "TYPE"),
+                   help="subscribe (for subscriber counts, and --dump)")
+    p.add_argument("--clock-factor", type=float, default=None, metavar="F",
+                   help="publish /clock: sim time runs at F x wall time, each publication "
+                        "right after the /clock message of its instant")
+    p.add_argument("--clock-step", type=float, default=0.01, metavar="S",
+                   help="sim time between two /clock messages (s)")
+    p.add_argument("--dump", default=None, metavar="FILE",
+                   help="append every message a subscription receives to FILE, one JSON line "
+                        "{topic, data (CDR bytes as hex), now_ns (the node's clock)}")
     p.add_argument("--use-sim-time", action="store_true")
-    p.add_argument("--qos", choices=("reliable", "best_effort"), default="reliable")
-    p.add_argument("--count", type=int, default=None)
+    p.add_argument("--qos", choices=("reliable", "best_effort"), default="reliable",
+                   help="reliability of the publications")
+    p.add_argument("--count", type=int, default=None, metavar="N",
+                   help="stop each publication after N messages (the node stays up)")
     return p.parse_args(argv)
 
 

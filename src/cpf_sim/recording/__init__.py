@@ -1,14 +1,10 @@
 """Recordings: rosbag2-layout MCAP bags, written by the recorder node, read by everything else.
 
-Layout (what `ros2 bag record -s mcap` writes on Jazzy, rosbag2 metadata version 9)::
-
-    <bag>/metadata.yaml        rosbag2_bagfile_information, version 9
-    <bag>/<bag name>_0.mcap    profile "ros2"; schemas "ros2msg"; messages "cdr"
-
-Modules, by job: `qos` (the publishers' QoS as rosbag2 stores it), `writer` (BagWriter),
-`reader` (open_bag, iter_messages, decode; reads truncated files as far as they go), `info`
-(what `ros2 bag info` prints), `rebuild` (the run's series and run folder from a recording).
-This module holds what they share: the layout's constants and the errors.
+The layout is what `ros2 bag record -s mcap` writes on Jazzy: `<bag>/metadata.yaml`
+(rosbag2_bagfile_information, version 9) and `<bag>/<bag name>_0.mcap` (profile "ros2",
+schemas "ros2msg", messages "cdr"). Modules, by job: `qos`, `writer` (BagWriter), `reader`
+(open_bag; truncated files too), `info` (`ros2 bag info`), `rebuild` (the run from its
+recording). This module holds what they share: the layout's constants and the errors.
 """
 from __future__ import annotations
 

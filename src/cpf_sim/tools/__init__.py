@@ -1,15 +1,10 @@
 """`cpf`: the part of ros2cli (ros2 topic / node / bag) cpf's users need, for the PyPI wheels.
 
-One entry point, `cpf` (`cli.py`); one package per command, one module per verb, in
-ros2cli's layout (`ros2topic/verb/echo.py`, `ros2topic/api`):
-
-    cpf topic list|echo|hz|bw|info     topic/   (graph helpers: topic/api.py)
-    cpf node list                      node/
-    cpf bag info|play|plot             bag/     (recording helpers: bag/api.py)
-
-A verb is a small class whose docstring is its help, with `add_arguments(parser)` and
-`main(args)` returning an exit status (0 / None) or an error message (printed to stderr, exit
-status 1). `graph.py` joins the ROS graph (GraphNode); `rates.py` is the ROS-free arithmetic.
+One entry point (`cli.py`); one package per command (`topic/`, `node/`, `bag/`), one module
+per verb and an `api.py` of shared helpers, in ros2cli's layout. A verb is a small class whose
+docstring is its help, with `add_arguments(parser)` and `main(args)` returning an exit status
+(0 / None) or an error message (stderr, exit status 1). `graph.py` joins the ROS graph
+(GraphNode); `rates.py` is the ROS-free arithmetic.
 """
 from __future__ import annotations
 

@@ -1,8 +1,4 @@
-"""The `cpf` command: `cpf <command> <verb> [args]`, ros2cli-style.
-
-    cpf topic list|echo|hz|bw|info ...
-    cpf node list ...
-    cpf bag info|play|plot ...
+"""The `cpf` command: `cpf topic list|echo|hz|bw|info`, `cpf node list`, `cpf bag info|play|plot`.
 
 Each command is a package whose `VERBS` are classes (`add_arguments(parser)`, `main(args)`);
 `main` returns 0 / None on success or an error message, which is printed to stderr with exit

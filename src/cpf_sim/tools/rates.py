@@ -1,15 +1,10 @@
 """The arithmetic of `cpf topic hz`, `cpf topic bw` and `cpf bag play`, free of ROS.
 
 Each class is fed plain numbers (times in integer nanoseconds or float seconds, sizes in
-bytes) so that it can be unit-tested against hand-computed values; the verbs in
-`topic.py` / `bagverbs.py` only feed them from subscriptions and clocks.
-
-- `RateWindow`: ros2cli's ROSTopicHz — inter-arrival intervals over a window of messages;
-  mean rate, min / max interval, population standard deviation; one report per second of
-  the *measuring clock* (ROS time by default, so once per simulated second under sim time).
-- `BandwidthWindow`: ros2cli's ROSTopicBandwidth — bytes received over the last N messages
-  divided by the time from the first of them to now.
-- `PlaybackClock`: recorded time <-> wall time for bag playback at a rate factor.
+bytes); the verbs only feed them from subscriptions and clocks. `RateWindow` is ros2cli's
+ROSTopicHz (inter-arrival statistics, one report per second of the measuring clock),
+`BandwidthWindow` its ROSTopicBandwidth (bytes over the last N messages), `PlaybackClock`
+recorded time <-> wall time for bag playback at a rate factor.
 """
 from __future__ import annotations
 
@@ -18,13 +13,15 @@ from collections import deque
 from dataclasses import dataclass
 
 __all__ = ["HzStats", "RateWindow", "format_hz", "BwStats", "BandwidthWindow", "format_bw",
-           "PlaybackClock"]
+           "PlaybackClock", "NS"]
 
 NS = 1_000_000_000
 
 
 @dataclass(frozen=True)
 class HzStats:
+    """One report of `cpf topic hz`."""
+
     rate: float        # messages per second (1 / mean interval)
     min_s: float       # shortest interval, s
     max_s: float       # longest interval, s
@@ -55,7 +52,6 @@ class RateWindow:
         self.intervals: deque[int] = deque(maxlen=window_size)
         self.last_ns: int | None = None       # time of the latest message
         self.last_printed_ns = 0               # message time of the last report (0: none yet)
-        self.resets = 0
 
     def add(self, t_ns: int) -> None:
         t_ns = int(t_ns)
@@ -75,7 +71,6 @@ class RateWindow:
         self.intervals.clear()
         self.last_ns = None
         self.last_printed_ns = 0
-        self.resets += 1
 
     def stats(self) -> HzStats | None:
         """Statistics over the intervals in the window (None before the second message)."""
@@ -108,6 +103,8 @@ class RateWindow:
 
 @dataclass(frozen=True)
 class BwStats:
+    """One report of `cpf topic bw`."""
+
     bytes_per_s: float
     mean: float
     min: int
