@@ -251,7 +251,6 @@ def test_bag_play_delivers_every_recorded_message_in_order(run_folder, spawn, ro
 def test_bag_play_offers_the_recorded_qos(run_folder, capsys):
     """rosbag2's rule: the recorded profile when all publishers offered the same one
     (reliable / transient local where recorded), else reliable + volatile, with a warning."""
-
     info = bag_info(run_folder)
     latched = qos_for_playback("/cpf/scenario", info.topic("/cpf/scenario").offered_qos_profiles)
     assert latched.durability == DurabilityPolicy.TRANSIENT_LOCAL

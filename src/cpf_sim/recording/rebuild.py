@@ -28,10 +28,10 @@ from .reader import Bag, open_bag
 
 __all__ = ["analyze_recording"]
 
-RUN_STATES = {RunControl.RUNNING: "RUNNING", RunControl.DONE: "DONE",
-              RunControl.ABORTED: "ABORTED"}
+_RUN_STATES = {RunControl.RUNNING: "RUNNING", RunControl.DONE: "DONE",
+               RunControl.ABORTED: "ABORTED"}
 
-Messages = list[tuple[int, bytes]]          # (log time ns, CDR bytes) in log-time order
+_Messages = list[tuple[int, bytes]]          # (log time ns, CDR bytes) in log-time order
 
 
 def _truncation(bag: Bag) -> str:
@@ -58,16 +58,16 @@ def _scenario(bag: Bag, base_dir: Path | str | None) -> Scenario:
     return scenario_from_dict(data, f"{bag.path} ({topics.SCENARIO})", Path(base_dir))
 
 
-def _messages_by_topic(bag: Bag, names: list[str]) -> dict[str, Messages]:
+def _messages_by_topic(bag: Bag, names: list[str]) -> dict[str, _Messages]:
     """One pass over the recording: the messages of the topics `names`, sorted by topic."""
-    by_topic: dict[str, Messages] = {name: [] for name in names}
+    by_topic: dict[str, _Messages] = {name: [] for name in names}
     for topic, _type, t, data in bag.messages(names):
         by_topic[topic].append((t, data))
     return by_topic
 
 
 def _add_vehicle(builder: SeriesBuilder, bag: Bag, scenario: Scenario, i: int,
-                 by_topic: dict[str, Messages]) -> None:
+                 by_topic: dict[str, _Messages]) -> None:
     """Vehicle i's statuses and the packets the relay accepted from it."""
     name, n_steps = scenario.names[i], scenario.n_steps
     status_topic = topics.status_topic(name)
@@ -88,7 +88,7 @@ def _add_vehicle(builder: SeriesBuilder, bag: Bag, scenario: Scenario, i: int,
 
 
 def _series_builder(bag: Bag, scenario: Scenario,
-                    by_topic: dict[str, Messages]) -> SeriesBuilder:
+                    by_topic: dict[str, _Messages]) -> SeriesBuilder:
     """Every recorded status and packet of the run, and the relay's lost count."""
     builder = SeriesBuilder(scenario.names, scenario.n_steps, scenario.dt)
     for i in range(len(scenario.names)):
@@ -110,7 +110,7 @@ class _RunEnd:
     reason: str = ""
 
 
-def _run_end(control: Messages) -> _RunEnd:
+def _run_end(control: _Messages) -> _RunEnd:
     final = None
     for t, data in control:
         msg = deserialize_message(data, RunControl)
@@ -122,7 +122,7 @@ def _run_end(control: Messages) -> _RunEnd:
     if final is None:
         return _RunEnd(None)
     t, msg = final
-    return _RunEnd(RUN_STATES.get(msg.state, str(msg.state)), t, int(msg.last_step), msg.reason)
+    return _RunEnd(_RUN_STATES.get(msg.state, str(msg.state)), t, int(msg.last_step), msg.reason)
 
 
 def _why_incomplete(end: _RunEnd) -> str:
@@ -136,7 +136,7 @@ def _why_incomplete(end: _RunEnd) -> str:
     return ""
 
 
-def _wall_time(bag: Bag, steps: Messages, end: _RunEnd) -> float | None:
+def _wall_time(bag: Bag, steps: _Messages, end: _RunEnd) -> float | None:
     """Log time of RunControl DONE minus that of the first /cpf/step, s (no DONE recorded: up
     to the last message); None without a /cpf/step."""
     if not steps:
