@@ -1,6 +1,6 @@
 """The time series of a run, the common input of analysis and plots.
 
-Both the in-process runner (directly) and a recording (through `cpf_sim.bag`) produce a
+Both the in-process runner (directly) and a recording (through `cpf_sim.recording.rebuild`) produce a
 `RunSeries`, so a run and a replay are analysed by the same code. Arrays are allocated once
 (the number of steps is known before the run starts) and filled step by step.
 """

@@ -20,7 +20,8 @@ from rclpy.serialization import deserialize_message
 from cpf_coordination.config import ConfigError
 from cpf_msgs_py import topics
 from cpf_msgs_py.yaml_dump import MessageTypeError, get_message_class
-from cpf_sim.bag import BagWriter, offered_qos_yaml
+from cpf_sim.recording.qos import offered_qos_yaml
+from cpf_sim.recording.writer import BagWriter
 from cpf_sim.scenario import load_run_scenario
 
 from .participant import ReadinessGate, Requirement
