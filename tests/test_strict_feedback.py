@@ -11,8 +11,8 @@ from cpf_coordination.config import ConfigError, Section
 from cpf_vehicle.agent import StepInput, rk4_step
 from cpf_vehicle.paths import Helix, Line
 from cpf_vehicle.strict_feedback import (
-    ALPHA_DOT, StrictFeedbackAgent, StrictFeedbackGains, StrictFeedbackParams, closest_gamma,
-    from_config, plant_output, plant_rhs,
+    ALPHA_DOT, StrictFeedbackAgent, StrictFeedbackGains, StrictFeedbackParams, from_config,
+    plant_output, plant_rhs,
 )
 
 CIRCLE = Helix(center=np.array([1.0, -0.5, 0.0]), radius=8.0, period=2 * math.pi,
@@ -252,16 +252,6 @@ def test_gamma_rate_is_vr_plus_vtilde_plus_omega_bar(law):
     assert_allclose([cs.omega_bar, cs.v_tilde, cs.v_r], [omega, 0.037, 0.1], rtol=1e-12)
     assert_allclose(agent.dynamics(0.0, x, u)[4], 0.1 + 0.037 + omega, rtol=1e-12)
     assert_allclose(cs.gamma_dot, 0.1 + 0.037 + omega, rtol=1e-12)
-
-
-@pytest.mark.parametrize("target", [-2.5, 0.0, 1.2, 3.0])
-def test_closest_gamma(target):
-    p = CIRCLE.derivatives(target, 0)[0][:2]
-    radial = (p - CIRCLE.center[:2]) / CIRCLE.radius
-    assert_allclose(closest_gamma(CIRCLE, CIRCLE.center[:2] + 3.0 * radial), target,
-                    atol=1e-10)
-    q = LINE.derivatives(target, 0)[0][:2] + 2.0 * np.array([-0.5, 1.0])  # normal offset
-    assert_allclose(closest_gamma(LINE, q), target, atol=1e-10)
 
 
 # ---------------------------------------------------------------- configuration -----------

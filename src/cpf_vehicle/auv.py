@@ -23,7 +23,7 @@ angular velocity 3). The controller sees the corrupted state; the plant integrat
 from __future__ import annotations
 
 import math
-from pathlib import Path as FsPath
+from pathlib import Path
 
 import numpy as np
 
@@ -33,8 +33,7 @@ from .agent import Agent, AgentOutputs, CoordinationState, StepInput
 from .auv_controller import UPDATE_LAWS, AuvGains, control_law
 from .auv_model import _rot_floats, open_loop_floats, rotvec_to_rot, rpy_to_quat
 from .auv_params import AuvParams, builtin_vehicles, load_vehicle, resolve_vehicle
-from .paths import Path, path_from_config
-from .strict_feedback import closest_gamma
+from .paths import DesiredPath, initial_gamma, path_from_config
 
 N_STATE = 15
 GAMMA, GAMMA_DOT = 13, 14
@@ -44,7 +43,7 @@ NOISE_SIZE = 12
 class AuvAgent(Agent):
     relative_degree = 2
 
-    def __init__(self, params: AuvParams, path: Path, gains: AuvGains, v_r: float,
+    def __init__(self, params: AuvParams, path: DesiredPath, gains: AuvGains, v_r: float,
                  x0: np.ndarray, current=(0.0, 0.0, 0.0), noise_std=(0.0, 0.0, 0.0, 0.0)):
         """noise_std: (position, attitude, velocity, angular velocity) standard deviations."""
         self.params, self.path, self.gains, self.v_r = params, path, gains, float(v_r)
@@ -86,7 +85,7 @@ class AuvAgent(Agent):
         s = x.tolist()
         R = _rot_floats(s[3], s[4], s[5], s[6])
         gd, override = self._gamma_rate(s, u)
-        pd, pd1, pd2 = (a.tolist() for a in self.path.derivatives(s[GAMMA], 2))
+        pd, pd1, pd2 = self.path.sample(s[GAMMA])
         Rm, px, py, pz, um, vm, wm, pm, qm, rm = self._measured(s, R, u.noise)
         tu, tq, tr, _sat, gdd, drift = control_law(
             self._coeffs, self._tau_max, self.gains, self._mu, Rm, px, py, pz, um, vm, wm,
@@ -104,7 +103,7 @@ class AuvAgent(Agent):
         s = np.asarray(x, dtype=float).tolist()
         R = _rot_floats(s[3], s[4], s[5], s[6])
         gd, override = self._gamma_rate(s, u)
-        pd, pd1, pd2 = (a.tolist() for a in self.path.derivatives(s[GAMMA], 2))
+        pd, pd1, pd2 = self.path.sample(s[GAMMA])
         Rm, px, py, pz, um, vm, wm, pm, qm, rm = self._measured(s, R, u.noise if measured else None)
         return control_law(self._coeffs, self._tau_max, self.gains, self._mu, Rm, px, py, pz,
                            um, vm, wm, pm, qm, rm, gd, pd, pd1, pd2, self.v_r, u.v_tilde,
@@ -140,7 +139,7 @@ class AuvAgent(Agent):
 
 
 # -- configuration ----------------------------------------------------------------------------
-def from_config(section: Section, *, v_r: float, base_dir: str | FsPath | None = None
+def from_config(section: Section, *, v_r: float, base_dir: str | Path | None = None
                 ) -> AuvAgent:
     """Build an AUV agent from its scenario section (keys in the module docstring).
 
@@ -176,13 +175,7 @@ def from_config(section: Section, *, v_r: float, base_dir: str | FsPath | None =
     rpy = ins.vector("attitude_rpy", 3, [0.0, 0.0, 0.0])
     vel = ins.vector("velocity", 3, [0.0, 0.0, 0.0])
     omega = ins.vector("angular_velocity", 3, [0.0, 0.0, 0.0])
-    graw = ins.raw("gamma", 0.0)
-    if graw == "closest":
-        gamma0 = closest_gamma(path, position, planar=False)
-    elif isinstance(graw, bool) or not isinstance(graw, (int, float)) or not math.isfinite(graw):
-        raise ins.error("gamma", graw, 'a finite number or "closest"')
-    else:
-        gamma0 = float(graw)
+    gamma0 = initial_gamma(ins, path, position, planar=False)
     gamma_dot0 = ins.number("gamma_dot", 0.0)
     ins.finish()
 

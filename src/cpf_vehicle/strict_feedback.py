@@ -79,13 +79,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path as FsPath
+from pathlib import Path
 
 import numpy as np
 
 from cpf_coordination.config import ConfigError, Section
 from cpf_vehicle.agent import Agent, AgentOutputs, CoordinationState, StepInput
-from cpf_vehicle.paths import Helix, Line, Path, path_from_config
+from cpf_vehicle.paths import DesiredPath, Line, initial_gamma, path_from_config
 
 UPDATE_LAWS = ("tracking", "gradient", "filtered_gradient")
 ALPHA_DOT = ("actual", "reference")
@@ -183,46 +183,6 @@ class _Eval:
                  "omega_dot", "zd")
 
 
-def closest_gamma(path: Path, point, *, planar: bool = True) -> float:
-    """The path parameter of the path point closest to `point` (first 2 components if planar).
-
-    Line: the (unique) minimiser, found by a Newton step on the quadratic distance. Helix: a
-    720-point grid over gamma in [-period/2, period/2) (the first grid minimum wins a tie, e.g.
-    a point at the centre of a circle), refined by safeguarded Newton iterations on
-    d/dgamma |z_d - p|^2 / 2 = 0; the result lies in about [-period/2, period/2].
-    """
-    dim = 2 if planar else 3
-    p = np.asarray(point, dtype=float)[:dim]
-
-    def phi(g):
-        zd = path.derivatives(g, 0)[0][:dim]
-        return 0.5 * float(np.dot(zd - p, zd - p))
-
-    if isinstance(path, Helix):
-        half = 0.5 * path.period
-        grid = np.linspace(-half, half, 721)[:-1]
-        values = [phi(g) for g in grid]
-        g = float(grid[int(np.argmin(values))])
-        step = path.period / 720.0
-    else:
-        g, step = 0.0, math.inf
-    for _ in range(50):
-        zd, d1, d2 = (v[:dim] for v in path.derivatives(g, 2))
-        grad = float(np.dot(zd - p, d1))
-        hess = float(np.dot(d1, d1) + np.dot(zd - p, d2))
-        if not hess > 0:
-            break
-        delta = -grad / hess
-        if abs(delta) > step:            # stay inside the grid cell's basin
-            delta = math.copysign(step, delta)
-        if phi(g + delta) > phi(g) + 1e-15:
-            break
-        g += delta
-        if abs(delta) < 1e-13 * max(1.0, abs(g)):
-            break
-    return float(g)
-
-
 class StrictFeedbackAgent(Agent):
     """Strict-feedback planar agent closed by the maneuvering PF controller (module docstring)."""
 
@@ -230,7 +190,7 @@ class StrictFeedbackAgent(Agent):
     noise_size = 0
     noise_std = None
 
-    def __init__(self, path: Path, v_r: float, params: StrictFeedbackParams | None = None,
+    def __init__(self, path: DesiredPath, v_r: float, params: StrictFeedbackParams | None = None,
                  gains: StrictFeedbackGains | None = None, *, x1=(0.0, 0.0), x2=(0.0, 0.0),
                  gamma: float = 0.0, omega_bar: float = 0.0):
         self.path = path
@@ -256,10 +216,7 @@ class StrictFeedbackAgent(Agent):
         p = self.params
         xs = x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
         x1a, x1b, x2a, x2b, gam = xs[0], xs[1], xs[2], xs[3], xs[4]
-        zd, d1, d2 = self.path.derivatives(gam, 2)
-        zda, zdb = float(zd[0]), float(zd[1])
-        d1a, d1b = float(d1[0]), float(d1[1])
-        d2a, d2b = float(d2[0]), float(d2[1])
+        (zda, zdb, _), (d1a, d1b, _), (d2a, d2b, _) = self.path.sample(gam)
         k1, k2, vr = g.k1, g.k2, self.v_r
 
         z1a, z1b = x1a - zda, x1b - zdb
@@ -362,7 +319,7 @@ class StrictFeedbackAgent(Agent):
 # --------------------------------------------------------------------------------------------
 # Configuration
 # --------------------------------------------------------------------------------------------
-def from_config(section: Section, *, v_r: float, base_dir: str | FsPath | None = None
+def from_config(section: Section, *, v_r: float, base_dir: str | Path | None = None
                 ) -> StrictFeedbackAgent:
     """Build an agent from its scenario section (keys in the module docstring / SPEC).
 
@@ -418,13 +375,7 @@ def from_config(section: Section, *, v_r: float, base_dir: str | FsPath | None =
     ins = section.section("initial")
     x1 = ins.vector("x1", 2)
     x2 = ins.vector("x2", 2, [0.0, 0.0])
-    graw = ins.raw("gamma", 0.0)
-    if graw == "closest":
-        gamma0 = closest_gamma(path, x1)
-    elif isinstance(graw, bool) or not isinstance(graw, (int, float)) or not math.isfinite(graw):
-        raise ins.error("gamma", graw, 'a finite number or "closest"')
-    else:
-        gamma0 = float(graw)
+    gamma0 = initial_gamma(ins, path, x1, planar=True)
     om0 = ins.number("omega_bar", 0.0)
     if om0 != 0.0 and law != "filtered_gradient":
         raise ins.error("omega_bar", om0, "0 (omega_bar is a state only of the "
