@@ -11,8 +11,13 @@ from cpf_coordination.config import ConfigError, Section
 from cpf_vehicle.agent import StepInput, rk4_step
 from cpf_vehicle.paths import Helix, Line
 from cpf_vehicle.strict_feedback import (
-    ALPHA_DOT, StrictFeedbackAgent, StrictFeedbackGains, StrictFeedbackParams, from_config,
-    plant_output, plant_rhs,
+    ALPHA_DOT,
+    StrictFeedbackAgent,
+    StrictFeedbackGains,
+    StrictFeedbackParams,
+    from_config,
+    plant_output,
+    plant_rhs,
 )
 
 CIRCLE = Helix(center=np.array([1.0, -0.5, 0.0]), radius=8.0, period=2 * math.pi,
@@ -35,7 +40,8 @@ def make_agent(law="tracking", alpha_dot="actual", path=CIRCLE, v_r=0.1, params=
                                omega_bar=omega_bar)
 
 
-def simulate(agent, steps, dt, u=StepInput(), t0=0.0):
+def simulate(agent, steps, dt, u=None, t0=0.0):
+    u = u or StepInput()
     x = agent.initial_state()
     xs = [x]
     for k in range(steps):

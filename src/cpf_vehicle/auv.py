@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cpf_coordination.config import ConfigError, Section
+from cpf_coordination.config import Section
 
 from .agent import Agent, AgentOutputs, CoordinationState, StepInput
 from .auv_controller import UPDATE_LAWS, AuvGains, control_law
@@ -143,10 +143,9 @@ def from_config(section: Section, *, v_r: float, base_dir: str | Path | None = N
                 ) -> AuvAgent:
     """Build an AUV agent from its scenario section (keys in the module docstring).
 
-    The keys ``name``, ``model`` and ``coordination`` belong to other readers and are tolerated.
+    v_r: the formation speed, validated by the scenario loader. The keys ``name``, ``model``
+    and ``coordination`` belong to other readers and are tolerated.
     """
-    if isinstance(v_r, bool) or not isinstance(v_r, (int, float)) or not math.isfinite(v_r):
-        raise ConfigError(section.file, section.path("v_r"), v_r, "a finite number")
     path = path_from_config(section.section("path"))
 
     vname = section.string("vehicle", "sirene")

@@ -1,79 +1,10 @@
 """Planar agents in strict-feedback form with a backstepping maneuvering PF controller.
 
-Paper Section III (model (14) with vector relative degree n = 2, m = 2), controller after
-Skjetne, Fossen & Kokotovic (Automatica 2004), coordination entering through gamma_dot (SPEC D1).
-
-Plant (pure functions of (t, x, u, params), python-control ``nlsys`` style; `plant_rhs`)::
-
-    x1' = x2
-    x2' = b u + f2(x1, x2) + delta(t)                  y = x1 in R^2
-    f2(x1, x2) = -d1 x2 - d3 |x2|^2 x2 + a sin(x1)     (sine element-wise)
-    delta(t)   = A (sin(w t + phi), cos(w t + phi))    (bounded, unknown to the controller)
-
-Path: z_d(gamma) = first two components of the scenario path, z_d', z_d'' its gamma-derivatives;
-v_r constant.
-
-Controller (step 1 and step 2 of backstepping)::
-
-    z1     = x1 - z_d(gamma)
-    alpha1 = -K1 z1 + z_d'(gamma) v_r
-    z2     = x2 - alpha1
-    u      = b^-1 ( -z1 - K2 z2 - f2(x1, x2) + alpha1_dot )
-
-Two choices of ``alpha1_dot`` (``controller.alpha_dot``), both exact; they differ in which
-gamma_dot enters the derivative of alpha1(x1, gamma) = d/dt along x1' = x2:
-
-* ``actual`` (default): the actual gamma_dot, known to the agent,
-      alpha1_dot = -K1 (x2 - z_d' gamma_dot) + z_d'' v_r gamma_dot
-  giving   z1' = -K1 z1 + z2 - z_d' (gamma_dot - v_r),   z2' = -z1 - K2 z2 + delta,
-  and      tau = -z1^T z_d'(gamma).
-  NOTE: this tau is dV1/dgamma with V1 = |z1|^2 / 2 (Skjetne's first tuning function), NOT the
-  partial dV/dgamma of the full V below (that also contains -z2^T (K1 z_d' + v_r z_d'')):
-  because alpha1_dot already uses the actual gamma_dot, the only place where gamma_dot - v_r
-  enters V' is through z1.
-* ``reference`` (Skjetne et al. 2004 as written, paper ref. [17] eq. (35)): v_r in place of
-  gamma_dot, alpha1_dot = -K1 x2 + (K1 z_d' + v_r z_d'') v_r, giving
-      z2' = -z1 - K2 z2 - (K1 z_d' + v_r z_d'') (gamma_dot - v_r) + delta
-  and the second tuning function tau = tau_2 = dV/dgamma = -z1^T z_d' - z2^T (K1 z_d' + v_r z_d'').
-
-In both cases, with V = |z1|^2/2 + |z2|^2/2,
-
-    V' = -K1 |z1|^2 - K2 |z2|^2 + tau (gamma_dot - v_r) + z2^T delta(t).
-
-Path variable and update laws (D1)::
-
-    gamma_dot = v_r + v_tilde + omega_bar          (gamma_dot = rate under a rate override)
-    tracking           omega_bar = 0                          W = V
-    gradient           omega_bar = -mu tau                    W = V
-    filtered_gradient  omega_bar' = -lambda (rho omega_bar + mu tau)  (a state)
-                                                  W = V + omega_bar^2 / (2 lambda mu)
-
-With v_tilde = 0, no override and delta = 0:
-    tracking:  W' = -K1|z1|^2 - K2|z2|^2
-    gradient:  W' = -K1|z1|^2 - K2|z2|^2 - mu tau^2
-    filtered:  W' = -K1|z1|^2 - K2|z2|^2 - (rho/mu) omega_bar^2
-(in general add tau v_tilde + z2^T delta; under an override tau (rate - v_r - omega_bar) +
-z2^T delta for the filtered law, tau (rate - v_r) + z2^T delta otherwise). `lyapunov_rate`
-evaluates this formula; the tests check it against finite differences of W along trajectories.
-
-Sign (D1): an agent behind its target has z1 ~ -c z_d' (c > 0), so tau = c |z_d'|^2 > 0 and the
-gradient law gives omega_bar = -mu tau < 0: gamma slows down.
-
-State layout: x = [x1 (2), x2 (2), gamma] and, for filtered_gradient only, omega_bar at index 5.
-No input limit (``saturated`` is always False).
-
-Scenario section (`from_config`; defaults shown, ``model``/``name``/``coordination`` are read
-elsewhere)::
-
-    path: {type: circle, radius: 7.5, period: 6.283185307179586}   # see paths.path_from_config
-    initial: {x1: [9.0, 1.5], x2: [0.0, 0.0], gamma: 0.0}   # gamma: number or "closest"
-                                                            # omega_bar: 0.0 (filtered only)
-    params: {b: 1.0, d1: 0.5, d3: 0.05, a: 0.2}
-    disturbance: {amplitude: 0.0, frequency: 1.0, phase: 0.0}      # frequency in rad/s
-    controller: {k1: 1.0, k2: 1.0, update_law: tracking, alpha_dot: actual}
-                # gradient: mu (> 0, required); filtered_gradient: mu, lambda (> 0, required),
-                # rho (>= 0, default 1.0); mu/lambda given to a law that does not use them are
-                # validated and ignored
+Paper Section III, model (14) with n = 2, m = 2: x1' = x2, x2' = b u + f2(x1, x2) + delta(t),
+y = x1 (`plant_rhs`, a pure f(t, x, u, params)); controller after Skjetne, Fossen & Kokotovic
+(Automatica 2004); gamma' = v_r + v_tilde + omega_bar with the tracking, gradient or
+filtered-gradient update law (SPEC D1). State x = [x1 (2), x2 (2), gamma] and, for the
+filtered-gradient law, omega_bar. Derivation: docs/maths.md §(14)–(17).
 """
 from __future__ import annotations
 
@@ -87,11 +18,15 @@ from cpf_coordination.config import ConfigError, Section
 from cpf_vehicle.agent import Agent, AgentOutputs, CoordinationState, StepInput
 from cpf_vehicle.paths import DesiredPath, Line, initial_gamma, path_from_config
 
+__all__ = ["ALPHA_DOT", "UPDATE_LAWS", "StrictFeedbackAgent", "StrictFeedbackGains",
+           "StrictFeedbackParams", "from_config", "plant_output", "plant_rhs"]
+
 UPDATE_LAWS = ("tracking", "gradient", "filtered_gradient")
 ALPHA_DOT = ("actual", "reference")
 
 _TRACKING, _GRADIENT, _FILTERED = 0, 1, 2
 _IDENTITY_Q = (1.0, 0.0, 0.0, 0.0)
+_NO_INPUT = StepInput()
 
 
 # --------------------------------------------------------------------------------------------
@@ -127,16 +62,6 @@ def _delta(t: float, p: StrictFeedbackParams):
     return amp * math.sin(arg), amp * math.cos(arg)
 
 
-def nonlinearity(x1, x2, params: StrictFeedbackParams) -> np.ndarray:
-    """f2(x1, x2) = -d1 x2 - d3 |x2|^2 x2 + a sin(x1)."""
-    return np.array(_f2(float(x1[0]), float(x1[1]), float(x2[0]), float(x2[1]), params))
-
-
-def disturbance(t: float, params: StrictFeedbackParams) -> np.ndarray:
-    """delta(t) = A (sin(w t + phi), cos(w t + phi))."""
-    return np.array(_delta(float(t), params))
-
-
 def plant_rhs(t: float, x, u, params: StrictFeedbackParams) -> np.ndarray:
     """dx/dt of the open-loop plant, x = (x1, x2) in R^4, u in R^2."""
     x1a, x1b, x2a, x2b = (float(v) for v in x[:4])
@@ -155,6 +80,8 @@ def plant_output(t: float, x, u, params: StrictFeedbackParams) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class StrictFeedbackGains:
+    """Gains of the PF controller and its update law (validated)."""
+
     k1: float = 1.0
     k2: float = 1.0
     update_law: str = "tracking"
@@ -205,7 +132,6 @@ class StrictFeedbackAgent(Agent):
         if self._law == _FILTERED:
             x0.append(float(omega_bar))
         self._x0 = np.array(x0)
-        self.state_size = len(x0)
 
     # -- Agent interface ---------------------------------------------------------------------
     def initial_state(self) -> np.ndarray:
@@ -287,12 +213,12 @@ class StrictFeedbackAgent(Agent):
             v += e.omega_bar ** 2 / (2.0 * self.gains.lam * self.gains.mu)
         return v
 
-    def errors(self, t: float, x: np.ndarray, u: StepInput = StepInput()):
+    def errors(self, t: float, x: np.ndarray, u: StepInput = _NO_INPUT):
         """(z1, z2) as arrays."""
         e = self._eval(t, x, u.v_tilde, u.rate_override)
         return np.array(e.z1), np.array(e.z2)
 
-    def control(self, t: float, x: np.ndarray, u: StepInput = StepInput()) -> np.ndarray:
+    def control(self, t: float, x: np.ndarray, u: StepInput = _NO_INPUT) -> np.ndarray:
         """The plant input u of the PF controller."""
         return np.array(self._eval(t, x, u.v_tilde, u.rate_override).control)
 
@@ -304,7 +230,7 @@ class StrictFeedbackAgent(Agent):
         """V (tracking, gradient) or V + omega_bar^2 / (2 lambda mu) (filtered gradient)."""
         return self._lyapunov(self._eval(t, x, 0.0, None))
 
-    def lyapunov_rate(self, t: float, x: np.ndarray, u: StepInput = StepInput()) -> float:
+    def lyapunov_rate(self, t: float, x: np.ndarray, u: StepInput = _NO_INPUT) -> float:
         """The analytic time derivative of `lyapunov` along the closed loop (derivation)."""
         e = self._eval(t, x, u.v_tilde, u.rate_override)
         g = self.gains
@@ -321,25 +247,49 @@ class StrictFeedbackAgent(Agent):
 # --------------------------------------------------------------------------------------------
 def from_config(section: Section, *, v_r: float, base_dir: str | Path | None = None
                 ) -> StrictFeedbackAgent:
-    """Build an agent from its scenario section (keys in the module docstring / SPEC).
+    """Build an agent from its scenario section (defaults shown)::
 
-    ``path`` (see `path_from_config`), ``initial: {x1, x2, gamma (number or "closest"),
-    omega_bar}``, ``params: {b, d1, d3, a}``, ``disturbance: {amplitude, frequency (rad/s),
-    phase}``, ``controller: {k1, k2, update_law, mu, lambda, rho, alpha_dot}``. The keys
-    ``name``, ``model`` and ``coordination`` belong to other readers and are tolerated.
-    `base_dir` is accepted for interface uniformity (nothing here is a file reference).
+        path: {type: circle, radius: 7.5, period: 6.283185307179586}   # paths.path_from_config
+        initial: {x1: [9.0, 1.5], x2: [0.0, 0.0], gamma: 0.0}   # gamma: number or "closest"
+                                                                # omega_bar: 0.0 (filtered only)
+        params: {b: 1.0, d1: 0.5, d3: 0.05, a: 0.2}
+        disturbance: {amplitude: 0.0, frequency: 1.0, phase: 0.0}      # frequency in rad/s
+        controller: {k1: 1.0, k2: 1.0, update_law: tracking, alpha_dot: actual}
+            # gradient: mu (> 0, required); filtered_gradient: mu, lambda (> 0, required),
+            # rho (>= 0, default 1.0); mu/lambda given to a law that does not use them are
+            # validated and ignored
+
+    v_r: the formation speed, validated by the scenario loader. The keys ``name``, ``model``
+    and ``coordination`` belong to other readers and are tolerated; `base_dir` is accepted
+    for interface uniformity (nothing here is a file reference).
     """
-    if isinstance(v_r, bool) or not isinstance(v_r, (int, float)) or not math.isfinite(v_r):
-        raise ValueError(f"v_r = {v_r!r}: expected a finite number (validated by the caller)")
-
     path_section = section.section("path")
     path = path_from_config(path_section)
     if isinstance(path, Line) and not np.linalg.norm(path.velocity[:2]) > 0:
         raise path_section.error("velocity", path_section.data.get("velocity"),
                                  "a vector with a non-zero planar (x, y) part "
                                  "(this agent follows the first two components)")
+    params = _params_from_config(section)
+    gains = _gains_from_config(section.section("controller", {}))
 
-    # -- model parameters
+    ins = section.section("initial")
+    x1 = ins.vector("x1", 2)
+    x2 = ins.vector("x2", 2, [0.0, 0.0])
+    gamma0 = initial_gamma(ins, path, x1, planar=True)
+    om0 = ins.number("omega_bar", 0.0)
+    if om0 != 0.0 and gains.update_law != "filtered_gradient":
+        raise ins.error("omega_bar", om0, "0 (omega_bar is a state only of the "
+                                          "filtered_gradient update law; update_law is "
+                                          f"{gains.update_law!r})")
+    ins.finish()
+
+    section.finish(also_allowed=("name", "model", "coordination"))
+    return StrictFeedbackAgent(path, float(v_r), params, gains, x1=x1, x2=x2, gamma=gamma0,
+                               omega_bar=om0)
+
+
+def _params_from_config(section: Section) -> StrictFeedbackParams:
+    """The ``params`` and ``disturbance`` sections."""
     ps = section.section("params", {})
     b = ps.number("b", 1.0)
     if b == 0.0:
@@ -353,48 +303,32 @@ def from_config(section: Section, *, v_r: float, base_dir: str | Path | None = N
     freq = ds.number("frequency", 1.0, nonnegative=True)
     phase = ds.number("phase", 0.0)
     ds.finish()
-    params = StrictFeedbackParams(b=b, d1=d1, d3=d3, a=a, disturbance_amplitude=amp,
-                                  disturbance_frequency=freq, disturbance_phase=phase)
+    return StrictFeedbackParams(b=b, d1=d1, d3=d3, a=a, disturbance_amplitude=amp,
+                                disturbance_frequency=freq, disturbance_phase=phase)
 
-    # -- controller
-    cs = section.section("controller", {})
+
+def _gains_from_config(cs: Section) -> StrictFeedbackGains:
+    """The ``controller`` section."""
     k1 = cs.number("k1", 1.0, positive=True)
     k2 = cs.number("k2", 1.0, positive=True)
     law = cs.choice("update_law", UPDATE_LAWS, "tracking")
     alpha_dot = cs.choice("alpha_dot", ALPHA_DOT, "actual")
-    needs_mu = law in ("gradient", "filtered_gradient")
-    needs_lam = law == "filtered_gradient"
-    mu = _law_parameter(cs, "mu", needs_mu, law, positive=True)
-    lam = _law_parameter(cs, "lambda", needs_lam, law, positive=True)
+    mu = _law_parameter(cs, "mu", law in ("gradient", "filtered_gradient"), law)
+    lam = _law_parameter(cs, "lambda", law == "filtered_gradient", law)
     rho = cs.number("rho", 1.0, nonnegative=True)
     cs.finish()
-    gains = StrictFeedbackGains(k1=k1, k2=k2, update_law=law, mu=mu, lam=lam, rho=rho,
-                                alpha_dot=alpha_dot)
-
-    # -- initial conditions
-    ins = section.section("initial")
-    x1 = ins.vector("x1", 2)
-    x2 = ins.vector("x2", 2, [0.0, 0.0])
-    gamma0 = initial_gamma(ins, path, x1, planar=True)
-    om0 = ins.number("omega_bar", 0.0)
-    if om0 != 0.0 and law != "filtered_gradient":
-        raise ins.error("omega_bar", om0, "0 (omega_bar is a state only of the "
-                                          "filtered_gradient update law; update_law is "
-                                          f"{law!r})")
-    ins.finish()
-
-    section.finish(also_allowed=("name", "model", "coordination"))
-    return StrictFeedbackAgent(path, float(v_r), params, gains, x1=x1, x2=x2, gamma=gamma0,
-                               omega_bar=om0)
+    return StrictFeedbackGains(k1=k1, k2=k2, update_law=law, mu=mu, lam=lam, rho=rho,
+                               alpha_dot=alpha_dot)
 
 
-def _law_parameter(cs: Section, key: str, required: bool, law: str, *, positive: bool) -> float:
-    """A law parameter: required (> 0) by some laws, validated but unused by the others."""
+def _law_parameter(cs: Section, key: str, required: bool, law: str) -> float:
+    """A law parameter (> 0): required by some laws, validated but unused by the others."""
     if not cs.has(key):
         if not required:
             return 0.0
         try:
             cs.raw(key)
         except ConfigError as exc:
-            raise cs.error(key, exc.value, f"a number > 0 (required by update_law {law!r})") from None
-    return cs.number(key, positive=positive)
+            raise cs.error(key, exc.value,
+                           f"a number > 0 (required by update_law {law!r})") from None
+    return cs.number(key, positive=True)
