@@ -50,7 +50,10 @@ def main() -> int:
 
     a = agent(args.vehicle, *PAPER[0])
     x, u = a.initial_state(), StepInput()
-    f = lambda t, y: a.dynamics(t, y, u)
+
+    def f(t, y):
+        return a.dynamics(t, y, u)
+
     n = 4000
     t_open = per_call(lambda: auv_rhs(0.0, x[:13], (1.0, 2.0, 3.0), a.params), n)
     t_rhs = per_call(lambda: a.dynamics(0.0, x, u), n)
@@ -67,10 +70,13 @@ def main() -> int:
     for radius, start in PAPER:
         a = agent(args.vehicle, radius, start)
         x = a.initial_state()
-        f = lambda t, y, a=a: a.dynamics(t, y, u)
+
+        def rhs(t, y, a=a):
+            return a.dynamics(t, y, u)
+
         for k in range(args.steps):
             a.outputs(k * args.dt, x, u)
-            x = a.project(rk4_step(f, k * args.dt, x, args.dt))
+            x = a.project(rk4_step(rhs, k * args.dt, x, args.dt))
         finals.append(a.outputs(args.steps * args.dt, x, u).pf_error)
     wall = time.perf_counter() - t0
     print(f"paper scenario: 3 AUVs x {args.steps} steps (dt {args.dt} s, "

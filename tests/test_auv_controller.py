@@ -10,7 +10,8 @@ from numpy.testing import assert_allclose
 from cpf_coordination.config import ConfigError, Section
 from cpf_vehicle.agent import StepInput, rk4_step
 from cpf_vehicle.auv import AuvAgent, from_config
-from cpf_vehicle.auv_model import quat_to_rot, rpy_to_quat
+from cpf_vehicle.auv_controller import ControlLaw, Measurement, pf_control, pf_torques
+from cpf_vehicle.auv_model import auv_rhs, quat_to_rot, rot_to_quat, rpy_to_quat
 
 PAPER = {"type": "helix", "radius": 20.0, "period": 400.0, "phase": -3 * math.pi / 4,
          "climb": 0.05}
@@ -37,7 +38,8 @@ def on_path_start(path, gamma=0.0, offset=(0.0, 0.0, 0.0), delta1=-1.0):
             "velocity": [float(np.linalg.norm(pd1)), 0.0, 0.0], "gamma": gamma, "gamma_dot": 1.0}
 
 
-def run(agent, t_final, dt=0.05, u=StepInput()):
+def run(agent, t_final, dt=0.05, u=None):
+    u = u or StepInput()
     x, rows = agent.initial_state(), []
     for k in range(int(round(t_final / dt))):
         t = k * dt
@@ -61,7 +63,10 @@ def test_alpha_dot_matches_finite_difference_along_trajectory(vehicle, law):
                           "velocity": [0.4, 0.1, -0.05], "angular_velocity": [0.02, 0.05, -0.03],
                           "gamma": 2.0, "gamma_dot": 0.7})
     u = StepInput(v_tilde=0.13)
-    f = lambda t, y: agent.dynamics(t, y, u)
+
+    def f(t, y):
+        return agent.dynamics(t, y, u)
+
     x, h = agent.initial_state(), 1e-4
     checked = 0
     for k in range(600):                                 # 30 s, through the transient
@@ -83,7 +88,10 @@ def test_lyapunov_derivative_is_minus_k1_e_sigma_minus_k2_z2(vehicle):
     agent = make(vehicle=vehicle, initial=start)
     u = StepInput()
     x, h = agent.initial_state(), 1e-4
-    f = lambda t, y: agent.dynamics(t, y, u)
+
+    def f(t, y):
+        return agent.dynamics(t, y, u)
+
     c = agent.control(0, x, u)
     assert not c.saturated
     V_fd = (agent.control(0, rk4_step(f, 0, x, h), u).lyapunov
@@ -265,12 +273,58 @@ def test_vehicle_file_relative_to_base_dir(tmp_path):
     assert agent.params.name == "remus100"
 
 
-def test_structured_pf_control_matches_the_agent():
-    from cpf_vehicle.auv_controller import pf_control
-    agent = make(initial={"position": [10.0, -15.0, -5.0], "attitude_rpy": [0.1, 0.2, 0.3],
-                          "velocity": [0.3, 0.1, 0.0], "gamma": 1.0, "gamma_dot": 0.8})
-    x, u = agent.initial_state(), StepInput(v_tilde=0.05)
-    c = pf_control(agent.params, agent.gains, quat_to_rot(x[3:7]), x[0:3], x[7:10], x[10:13],
-                   x[14], agent.path.derivatives(x[13], 2), v_r=1.0, v_tilde=0.05)
-    assert_allclose(c.tau, agent.control(0.0, x, u).tau, rtol=1e-12)
-    assert_allclose(c.alpha_dot, agent.control(0.0, x, u).alpha_dot, rtol=1e-12)
+def reference_law(params, gains, R, p, v, omega, gamma_dot, path_sample, v_r, v_tilde):
+    """SPEC D7 in numpy matrices, written independently of the float implementation."""
+    pd, pd1, pd2 = (np.array(c) for c in path_sample)
+    d1, k1, k2, em = gains.delta1, gains.k1, gains.k2, gains.e_max
+    Delta = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -d1], [0.0, d1, 0.0]])
+    S = np.array([[0.0, -omega[2], omega[1]], [omega[2], 0.0, -omega[0]],
+                  [-omega[1], omega[0], 0.0]])
+    xi = np.array([v[0], omega[1], omega[2]])
+    vw = np.array([0.0, v[1], v[2]])
+    e = R.T @ (p - pd) - np.array([d1, 0.0, 0.0])
+    h = R.T @ pd1
+    s = math.sqrt(1 + e @ e / em ** 2)
+    alpha = np.linalg.solve(Delta, -k1 * e / s + h * gamma_dot - vw)
+    z = xi - alpha
+    gdd = -gains.k_gamma * (gamma_dot - v_r) + gains.mu_effective * (e @ h) + v_tilde
+    e_dot = -S @ e + Delta @ xi + vw - h * gamma_dot
+    sigma_dot = (np.eye(3) / s - np.outer(e, e) / (em ** 2 * s ** 3)) @ e_dot
+    h_dot = -S @ h + R.T @ pd2 * gamma_dot
+    x = np.r_[p, rot_to_quat(R), v, omega]
+    a = auv_rhs(0.0, x, (0.0, 0.0, 0.0), params)[7:13]      # the model at tau = 0
+    alpha_dot = np.linalg.solve(Delta, -k1 * sigma_dot + h_dot * gamma_dot + h * gdd
+                                - np.array([0.0, a[1], a[2]]))
+    B_inv = np.diag([params.M[0], params.J[1], params.J[2]])
+    tau = B_inv @ (-a[[0, 4, 5]] + alpha_dot - Delta.T @ e - k2 * z)
+    return dict(e=e, alpha=alpha, z=z, gamma_ddot=gdd, alpha_dot=alpha_dot, tau_raw=tau,
+                lyapunov=0.5 * (e @ e + z @ z))
+
+
+@pytest.mark.parametrize("law", ["tracking", "gradient"])
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_pf_control_matches_the_matrix_form_of_d7(vehicle, law):
+    agent = make(vehicle=vehicle, controller={"update_law": law, "k_gamma": 0.4, "mu": 0.3},
+                 initial={"position": [10.0, -15.0, -5.0], "attitude_rpy": [0.1, 0.2, 0.3],
+                          "velocity": [0.3, 0.1, -0.05], "angular_velocity": [0.02, -0.03, 0.04],
+                          "gamma": 1.0, "gamma_dot": 0.8})
+    x = agent.initial_state()
+    R = quat_to_rot(x[3:7])
+    law_ = ControlLaw.of(agent.params, agent.gains, v_r=1.0)
+    m = Measurement(R.ravel().tolist(), x[0:3].tolist(), x[7:10].tolist(), x[10:13].tolist())
+    sample = agent.path.sample(x[13])
+    c = pf_control(law_, m, sample, x[14], v_tilde=0.05)
+    ref = reference_law(agent.params, agent.gains, R, x[0:3], x[7:10], x[10:13], x[14], sample,
+                        v_r=1.0, v_tilde=0.05)
+    for key, val in ref.items():
+        assert_allclose(getattr(c, key), val, rtol=1e-10, atol=1e-10, err_msg=key)
+    assert_allclose(c.tau, np.clip(ref["tau_raw"], -agent.params.tau_max, agent.params.tau_max),
+                    rtol=1e-10)
+    # the integrator's entry point computes the same numbers, bit for bit
+    assert pf_torques(law_, m, sample, x[14], 0.05, False) == (*c.tau, c.gamma_ddot, c.drift)
+    # under a rate override gamma'' = 0 and gamma_dot is the override rate
+    held = pf_control(law_, m, sample, 0.1, v_tilde=0.05, override=True)
+    ref = reference_law(agent.params, agent.gains, R, x[0:3], x[7:10], x[10:13], 0.1, sample,
+                        v_r=1.0, v_tilde=0.05)
+    assert held.gamma_ddot == 0.0
+    assert_allclose(held.alpha, ref["alpha"], rtol=1e-10)

@@ -10,11 +10,28 @@ from scipy.integrate import quad
 
 from cpf_coordination.config import ConfigError
 from cpf_vehicle.agent import rk4_step
-from cpf_vehicle.auv_model import (auv_rhs, energy, initial_state, normalize_quaternion,
-                                   quat_derivative, quat_multiply, quat_to_rot, quat_to_rpy,
-                                   rot_to_quat, rotvec_to_rot, rpy_to_quat, skew)
-from cpf_vehicle.auv_params import (PARAMS_DIR, builtin_vehicles, ellipsoid_added_mass,
-                                    lamb_integrals, lamb_prolate, load_vehicle)
+from cpf_vehicle.auv_model import (
+    auv_rhs,
+    energy,
+    initial_state,
+    normalize_quaternion,
+    quat_derivative,
+    quat_multiply,
+    quat_to_rot,
+    quat_to_rpy,
+    rot_to_quat,
+    rotvec_to_rot,
+    rpy_to_quat,
+    skew,
+)
+from cpf_vehicle.auv_params import (
+    PARAMS_DIR,
+    builtin_vehicles,
+    ellipsoid_added_mass,
+    lamb_integrals,
+    lamb_prolate,
+    load_vehicle,
+)
 
 RNG = np.random.default_rng(7)
 
@@ -67,10 +84,11 @@ def test_quaternion_derivative_gives_R_dot_equal_R_S_omega():
 
 
 # -- the equations of motion --------------------------------------------------------------------
-def reference_rhs(x, tau, P, current=np.zeros(3)):
+def reference_rhs(x, tau, P, current=(0.0, 0.0, 0.0)):
     """(22)-(23) with numpy matrices, written independently of the float implementation."""
     q, v, w = x[3:7] / np.linalg.norm(x[3:7]), x[7:10], x[10:13]   # position enters no force
     R = quat_to_rot(q)
+    current = np.asarray(current, dtype=float)
     vr = v - R.T @ current
     M, J = np.diag(P.M), np.diag(P.J)
     nu = np.r_[vr, w]
@@ -212,7 +230,10 @@ def test_triaxial_integrals_against_quadrature():
 
 def test_crossflow_integrals_used_for_the_spheroid_damping():
     a, b = 2.1, 0.666
-    R = lambda x: b * math.sqrt(max(0.0, 1 - x * x / (a * a)))
+
+    def R(x):
+        return b * math.sqrt(max(0.0, 1 - x * x / (a * a)))
+
     assert_allclose(quad(lambda x: 2 * R(x), -a, a)[0], math.pi * a * b, rtol=1e-7)
     assert_allclose(quad(lambda x: 2 * R(x) * abs(x) ** 3, -a, a)[0], 8 * a ** 4 * b / 15,
                     rtol=1e-7)

@@ -1,48 +1,10 @@
-"""Rigid-body AUV model of the paper, eqs. (22)-(23), as pure functions (python-control style).
+"""Rigid-body AUV model of the paper, eqs. (22)-(23), in Fossen's matrix form, as pure functions.
 
-Conventions (one place, used by every AUV module)
--------------------------------------------------
-* Inertial frame {I}: x, y horizontal, **z up** (ENU-like, as ROS REP-103/105 expects of
-  nav_msgs/Odometry). Gravity acts along -z. The paper's paths climb with z = d gamma.
-* Body frame {B}: origin at the centre of gravity (CG, = centre of mass, as in the paper),
-  x forward, y to port (left), **z up** (FLU, REP-103). Roll p about x, pitch q about y
-  (positive q pitches the nose *down* in FLU), yaw r about z (positive r turns to port).
-* Centre of buoyancy (CB) at r_B = (0, 0, +z_B) in {B}: z_B > 0 is "CB above CG" (the brief's
-  (0, 0, -z_B) is the same point written in a z-down body frame).
-* Attitude: unit quaternion q = (w, x, y, z), body -> inertial (R(q) maps body vectors to
-  inertial ones). Roll-pitch-yaw helpers use the ZYX convention R = Rz(yaw) Ry(pitch) Rx(roll).
+    p' = R v,  R' = R S(omega),  M nu' + C(nu) nu + D(nu) nu + g(R) = (tau_u, 0, 0, 0, tau_q, tau_r)
 
-State (13) ``x = [p (3, inertial), q (4), v (3, body linear, over ground), omega (3, body)]``.
-Input ``u = (tau_u, tau_q, tau_r)``: surge force (N) along x_B, pitch and yaw torques (N m).
-
-Equations (constant, irrotational inertial current v_c; v_r = v - R^T v_c the velocity through
-the water)::
-
-    p'     = R v                       (= R v_r + v_c)
-    q'     = 1/2 q (x) (0, omega)      (R' = R S(omega))
-    M v_r' = -S(omega) M v_r + f_v(v_r, R) + e1 tau_u
-    J w'   = -S(v_r) M v_r - S(omega) J omega + f_w(v_r, omega, R) + [e2 e3] (tau_q, tau_r)
-    v'     = v_r' - S(omega) R^T v_c   (since d/dt R^T v_c = -S(omega) R^T v_c)
-
-This is (23) written in relative velocity (Fossen, Handbook of Marine Craft Hydrodynamics and
-Motion Control, 2011, Property 8.1 with the linear-velocity-independent rigid-body Coriolis
-parametrisation): with the CG at the body origin, m (v' + omega x v) = m (v_r' + omega x v_r)
-for a constant irrotational current, so the whole of (23) holds in v_r. Without current,
-v_r = v and this is exactly (23). M = diag(m - X_udot, m - Y_vdot, m - Z_wdot) and
-J = diag(I_xx - K_pdot, I_yy - M_qdot, I_zz - N_rdot) are diagonal (the structure of (23): the
-off-diagonal added-mass couplings of a real hull are not represented). -S(v_r) M v_r is the
-Munk moment (it vanishes for M = m I).
-
-Remaining forces: diagonal linear plus quadratic damping on (v_r, omega),
-    f_i = -(d_lin_i + d_quad_i |nu_i|) nu_i,
-and the restoring forces: weight W at the CG along -z_I, buoyancy B at the CB along +z_I. With
-g_b = R^T e3 (the inertial "up" in body axes),
-    f_v += (B - W) g_b,      f_w += r_B x (B g_b) = B z_B (-g_b,y, g_b,x, 0),
-so roll and pitch are passively stable for z_B > 0 and the net buoyancy B - W (if any) pushes
-the vehicle up. Roll is unactuated.
-
-The right-hand side is written on Python floats (not numpy small-array operations): one
-closed-loop evaluation must cost well under 0.5 ms (see benchmarks/bench_auv.py).
+with nu = (v - R^T v_c, omega) the velocity through a constant current v_c. `auv_rhs` is the
+public f(t, x, u, params); `_rhs` its float form, which the closed loop calls (well under 0.5 ms
+per evaluation, see benchmarks/bench_auv.py). Derivation: docs/maths.md §(22)–(23) and §Frames.
 """
 from __future__ import annotations
 
@@ -51,20 +13,27 @@ from typing import Sequence
 
 import numpy as np
 
-# State layout of the rigid body (the agent appends gamma, gamma_dot).
+from .auv_params import AuvParams, HydroCoeffs
+
+__all__ = ["BODY_STATE_SIZE", "P", "Q", "V", "W", "auv_rhs", "energy", "initial_state",
+           "normalize_quaternion", "quat_derivative", "quat_multiply", "quat_to_rot",
+           "quat_to_rpy", "rot_to_quat", "rotation_floats", "rotvec_to_rot", "rpy_to_quat",
+           "skew"]
+
+# Rigid-body state x = [p (3, inertial), q (4: w, x, y, z, body -> inertial), v (3, body, over
+# ground), omega (3, body)]; the AUV agent appends gamma and gamma_dot.
 P, Q, V, W = slice(0, 3), slice(3, 7), slice(7, 10), slice(10, 13)
-N_STATE = 13
-N_INPUT = 3
+BODY_STATE_SIZE = 13
 
 
 # -- kinematics helpers (independent of the vehicle) ------------------------------------------
 def skew(w: Sequence[float]) -> np.ndarray:
-    """S(w), the skew-symmetric matrix with S(w) y = w x y."""
+    """S(w) = [[0, -w3, w2], [w3, 0, -w1], [-w2, w1, 0]], so that S(w) y = w x y."""
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
 def quat_multiply(a: Sequence[float], b: Sequence[float]) -> np.ndarray:
-    """Hamilton product a (x) b of quaternions (w, x, y, z)."""
+    """a (x) b = (a_w b_w - a_v . b_v,  a_w b_v + b_w a_v + a_v x b_v) (Hamilton, (w, x, y, z))."""
     aw, ax, ay, az = a
     bw, bx, by, bz = b
     return np.array([aw * bw - ax * bx - ay * by - az * bz,
@@ -74,12 +43,12 @@ def quat_multiply(a: Sequence[float], b: Sequence[float]) -> np.ndarray:
 
 
 def quat_derivative(q: Sequence[float], omega: Sequence[float]) -> np.ndarray:
-    """q' = 1/2 q (x) (0, omega) for a body angular velocity omega (so that R' = R S(omega))."""
+    """q' = 1/2 q (x) (0, omega), omega in body axes (so that R(q)' = R(q) S(omega))."""
     return 0.5 * quat_multiply(q, (0.0, omega[0], omega[1], omega[2]))
 
 
-def _rot_floats(qw: float, qx: float, qy: float, qz: float) -> tuple[float, ...]:
-    """R(q / |q|) row-major as 9 floats (exactly orthogonal for any non-zero q)."""
+def rotation_floats(qw: float, qx: float, qy: float, qz: float) -> tuple[float, ...]:
+    """R(q / |q|) = I + 2 q_w S(q_v) + 2 S(q_v)^2 as 9 floats, row-major (any q != 0)."""
     s = 2.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
     xx, yy, zz = s * qx * qx, s * qy * qy, s * qz * qz
     xy, xz, yz = s * qx * qy, s * qx * qz, s * qy * qz
@@ -90,12 +59,13 @@ def _rot_floats(qw: float, qx: float, qy: float, qz: float) -> tuple[float, ...]
 
 
 def quat_to_rot(q: Sequence[float]) -> np.ndarray:
-    """Rotation matrix (body -> inertial) of the quaternion q = (w, x, y, z) (normalised first)."""
-    return np.array(_rot_floats(*(float(c) for c in q))).reshape(3, 3)
+    """R(q / |q|) = I + 2 q_w S(q_v) + 2 S(q_v)^2 (body -> inertial), a 3x3 array."""
+    return np.array(rotation_floats(*(float(c) for c in q))).reshape(3, 3)
 
 
 def rot_to_quat(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w >= 0) of a rotation matrix (Shepperd's method, numerically robust)."""
+    """The unit q with R(q) = R and q_w >= 0 (Shepperd's method, pivot on the largest of tr R,
+    R11, R22, R33; e.g. q_w = sqrt(1 + tr R)/2, q_v = (R32 - R23, R13 - R31, R21 - R12)/(4 q_w))."""
     R = np.asarray(R, dtype=float)
     tr = R[0, 0] + R[1, 1] + R[2, 2]
     cands = (tr, R[0, 0], R[1, 1], R[2, 2])
@@ -121,7 +91,7 @@ def rot_to_quat(R: np.ndarray) -> np.ndarray:
 
 
 def rpy_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """Quaternion of R = Rz(yaw) Ry(pitch) Rx(roll) (ZYX Euler angles, radians)."""
+    """q of R = Rz(yaw) Ry(pitch) Rx(roll): q = q_z(yaw) (x) q_y(pitch) (x) q_x(roll) (ZYX, rad)."""
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
@@ -132,14 +102,14 @@ def rpy_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 
 def quat_to_rpy(q: Sequence[float]) -> np.ndarray:
-    """ZYX Euler angles (roll, pitch, yaw) of a quaternion."""
+    """(roll, pitch, yaw) = (atan2(R32, R33), -asin(R31), atan2(R21, R11)) of R(q) (ZYX)."""
     R = quat_to_rot(q)
     pitch = -math.asin(max(-1.0, min(1.0, R[2, 0])))
     return np.array([math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])])
 
 
 def rotvec_to_rot(phi: Sequence[float]) -> np.ndarray:
-    """exp(S(phi)) (Rodrigues' formula), the rotation by |phi| about phi / |phi|."""
+    """exp(S(phi)) = I + sin(th)/th S(phi) + (1 - cos th)/th^2 S(phi)^2, th = |phi| (Rodrigues)."""
     phi = np.asarray(phi, dtype=float)
     th = float(np.linalg.norm(phi))
     S = skew(phi)
@@ -149,80 +119,74 @@ def rotvec_to_rot(phi: Sequence[float]) -> np.ndarray:
 
 
 def normalize_quaternion(x: np.ndarray) -> np.ndarray:
-    """Copy of a state vector with its quaternion block x[3:7] scaled to unit length."""
+    """A copy of the state x with q = x[3:7] replaced by q / |q| (the other entries as given)."""
     y = np.array(x, dtype=float)
-    y[Q] /= np.linalg.norm(y[Q])
+    q = y[Q]
+    q /= math.sqrt(float(q @ q))
     return y
 
 
 # -- the vehicle --------------------------------------------------------------------------------
-def rigid_body_accelerations(c, ur: float, vr: float, wr: float, p: float, q: float, r: float,
-                             g1: float, g2: float, g3: float) -> tuple[float, ...]:
-    """(v_r', omega') without input, from the velocity through the water v_r and omega.
+def _accelerations(c: HydroCoeffs, ur: float, vr: float, wr: float, p: float, q: float,
+                   r: float, g1: float, g2: float, g3: float) -> tuple[float, ...]:
+    """nu' at zero input: M^-1 (-C(nu) nu - D(nu) nu - g(R)), nu = (ur, vr, wr, p, q, r).
 
-    `c` is `AuvParams.coeffs` (floats, see there); (g1, g2, g3) = R^T e3. Returns six floats
-    (u_r', v_r', w_r', p', q', r'). The input enters as u_r' += tau_u / M1,
-    q' += tau_q / J2, r' += tau_r / J3 (B = diag(1/m11, 1/J22, 1/J33) of the controller).
+    (ur, vr, wr) is the velocity through the water, (g1, g2, g3) = R^T e3 the inertial "up" in
+    body axes. The input adds tau_u / m11, tau_q / j22, tau_r / j33 to the surge, pitch and yaw
+    accelerations.
     """
-    (M1, M2, M3, J1, J2, J3, dl1, dl2, dl3, dl4, dl5, dl6,
-     dq1, dq2, dq3, dq4, dq5, dq6, net_up, bzb) = c
-    mu, mv, mw = M1 * ur, M2 * vr, M3 * wr
-    jp, jq, jr = J1 * p, J2 * q, J3 * r
-    # M v_r' = -omega x (M v_r) - D v_r + (B - W) g_b
-    du = (-(q * mw - r * mv) - (dl1 + dq1 * abs(ur)) * ur + net_up * g1) / M1
-    dv = (-(r * mu - p * mw) - (dl2 + dq2 * abs(vr)) * vr + net_up * g2) / M2
-    dw = (-(p * mv - q * mu) - (dl3 + dq3 * abs(wr)) * wr + net_up * g3) / M3
-    # J omega' = -v_r x (M v_r) - omega x (J omega) - D omega + B z_B (-g2, g1, 0)
-    dp = (-(vr * mw - wr * mv) - (q * jr - r * jq) - (dl4 + dq4 * abs(p)) * p - bzb * g2) / J1
-    dq = (-(wr * mu - ur * mw) - (r * jp - p * jr) - (dl5 + dq5 * abs(q)) * q + bzb * g1) / J2
-    dr = (-(ur * mv - vr * mu) - (p * jq - q * jp) - (dl6 + dq6 * abs(r)) * r) / J3
-    return du, dv, dw, dp, dq, dr
+    (m11, m22, m33, j11, j22, j33, x_u, y_v, z_w, k_p, m_q, n_r,
+     x_uu, y_vv, z_ww, k_pp, m_qq, n_rr, net_buoyancy, righting) = c
+    mu, mv, mw = m11 * ur, m22 * vr, m33 * wr           # M v_r
+    jp, jq, jr = j11 * p, j22 * q, j33 * r              # J omega
+    # C(nu) nu: omega x M v_r (force); v_r x M v_r (Munk moment) + omega x J omega (moment)
+    cor_u, cor_v, cor_w = q * mw - r * mv, r * mu - p * mw, p * mv - q * mu
+    munk_p, munk_q, munk_r = vr * mw - wr * mv, wr * mu - ur * mw, ur * mv - vr * mu
+    gyro_p, gyro_q, gyro_r = q * jr - r * jq, r * jp - p * jr, p * jq - q * jp
+    # D(nu) nu: diagonal linear plus quadratic damping
+    damp_u, damp_v, damp_w = (x_u + x_uu * abs(ur)) * ur, (y_v + y_vv * abs(vr)) * vr, \
+        (z_w + z_ww * abs(wr)) * wr
+    damp_p, damp_q, damp_r = (k_p + k_pp * abs(p)) * p, (m_q + m_qq * abs(q)) * q, \
+        (n_r + n_rr * abs(r)) * r
+    # g(R): -(B - W) g_b (force), -r_B x B g_b = -B z_B (-g2, g1, 0) (moment)
+    rest_u, rest_v, rest_w = -net_buoyancy * g1, -net_buoyancy * g2, -net_buoyancy * g3
+    rest_p, rest_q = righting * g2, -righting * g1
+    return ((-cor_u - damp_u - rest_u) / m11,
+            (-cor_v - damp_v - rest_v) / m22,
+            (-cor_w - damp_w - rest_w) / m33,
+            (-munk_p - gyro_p - damp_p - rest_p) / j11,
+            (-munk_q - gyro_q - damp_q - rest_q) / j22,
+            (-munk_r - gyro_r - damp_r) / j33)
 
 
-def auv_rhs(t: float, x: Sequence[float], u: Sequence[float], params,
-            current: Sequence[float] | None = None) -> np.ndarray:
-    """dx/dt of the open-loop vehicle (13 states) for the input u = (tau_u, tau_q, tau_r).
-
-    `params` is an `AuvParams`; `current` an optional constant inertial current (m/s). The
-    input is applied as given (clipping to the actuator limits is the controller's business).
-    """
-    (px, py, pz, qw, qx, qy, qz, u_, v_, w_, p, q, r) = (float(s) for s in x)
-    R = _rot_floats(qw, qx, qy, qz)
-    return np.array(open_loop_floats(params.coeffs, R, qw, qx, qy, qz, u_, v_, w_, p, q, r,
-                                     float(u[0]), float(u[1]), float(u[2]), current))
-
-
-def open_loop_floats(c, R, qw, qx, qy, qz, u_, v_, w_, p, q, r, tau_u, tau_q, tau_r,
-                     current=None, drift=None) -> list[float]:
-    """The 13 derivatives as a list of floats (shared by `auv_rhs` and the closed loop).
-
-    `drift`, when given, is the output of `rigid_body_accelerations` already computed for this
-    state (the closed loop reuses the controller's one when the controller sees the true state).
-    """
+def _rhs(c: HydroCoeffs, s: Sequence[float], R: Sequence[float], tau_u: float, tau_q: float,
+         tau_r: float, current: Sequence[float] | None, drift: Sequence[float] | None
+         ) -> list[float]:
+    """dx/dt as 13 floats. s: the state as floats (layout P, Q, V, W; extra entries ignored);
+    R: R(q) row-major; current: the inertial current or None; drift: `_accelerations` at this
+    state when the caller has it (used only without current)."""
+    qw, qx, qy, qz, u, v, w, p, q, r = s[3:13]
     if current is not None:
         cx, cy, cz = current
-        # body-frame current R^T v_c
+        # the current in body axes, R^T v_c
         cbx = R[0] * cx + R[3] * cy + R[6] * cz
         cby = R[1] * cx + R[4] * cy + R[7] * cz
         cbz = R[2] * cx + R[5] * cy + R[8] * cz
-        ur, vr, wr = u_ - cbx, v_ - cby, w_ - cbz
-        drift = None
-    else:
-        ur, vr, wr = u_, v_, w_
-    if drift is None:
-        drift = rigid_body_accelerations(c, ur, vr, wr, p, q, r, R[6], R[7], R[8])
+        drift = _accelerations(c, u - cbx, v - cby, w - cbz, p, q, r, R[6], R[7], R[8])
+    elif drift is None:
+        drift = _accelerations(c, u, v, w, p, q, r, R[6], R[7], R[8])
     du, dv, dw, dp, dq, dr = drift
-    du += tau_u / c[0]
-    dq += tau_q / c[4]
-    dr += tau_r / c[5]
+    du += tau_u / c.m11
+    dq += tau_q / c.j22
+    dr += tau_r / c.j33
     if current is not None:
-        # v' = v_r' - omega x (R^T v_c)
+        # v' = v_r' - omega x (R^T v_c), since (R^T v_c)' = -S(omega) R^T v_c
         du -= q * cbz - r * cby
         dv -= r * cbx - p * cbz
         dw -= p * cby - q * cbx
-    return [R[0] * u_ + R[1] * v_ + R[2] * w_,
-            R[3] * u_ + R[4] * v_ + R[5] * w_,
-            R[6] * u_ + R[7] * v_ + R[8] * w_,
+    return [R[0] * u + R[1] * v + R[2] * w,
+            R[3] * u + R[4] * v + R[5] * w,
+            R[6] * u + R[7] * v + R[8] * w,
             0.5 * (-qx * p - qy * q - qz * r),
             0.5 * (qw * p + qy * r - qz * q),
             0.5 * (qw * q + qz * p - qx * r),
@@ -230,7 +194,20 @@ def open_loop_floats(c, R, qw, qx, qy, qz, u_, v_, w_, p, q, r, tau_u, tau_q, ta
             du, dv, dw, dp, dq, dr]
 
 
-def energy(x: Sequence[float], params) -> float:
+def auv_rhs(t: float, x: Sequence[float], u: Sequence[float], params: AuvParams,
+            current: Sequence[float] | None = None) -> np.ndarray:
+    """dx/dt of the open-loop vehicle (13 states) for the input u = (tau_u, tau_q, tau_r).
+
+    `current`: an optional constant inertial current (m/s). The input is applied as given
+    (clipping to the actuator limits is the controller's business).
+    """
+    s = np.asarray(x, dtype=float).tolist()
+    R = rotation_floats(s[3], s[4], s[5], s[6])
+    return np.array(_rhs(params.coeffs, s, R, float(u[0]), float(u[1]), float(u[2]),
+                         None if current is None else tuple(float(v) for v in current), None))
+
+
+def energy(x: Sequence[float], params: AuvParams) -> float:
     """Kinetic energy 1/2 v^T M v + 1/2 omega^T J omega (added mass included)."""
     x = np.asarray(x, dtype=float)
     v, w = x[V], x[W]

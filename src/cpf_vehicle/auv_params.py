@@ -1,18 +1,9 @@
 """AUV parameter sets: the frozen `AuvParams`, Lamb's ellipsoid added mass, and the YAML loader.
 
-Two kinds of parameter file (both under ``params/``, every number commented with its source):
-
-* ``kind: spheroid`` -- a vehicle described by its hull (a prolate spheroid of length L and
-  diameter D) and documented drag coefficients; everything else is *derived in code* here:
-  displaced volume and buoyancy, uniform-solid-ellipsoid rigid inertia, Lamb's added mass
-  (closed form for a prolate spheroid) and crossflow-integrated quadratic damping
-  (`spheroid_params`). The default ``sirene.yaml`` is of this kind (SPEC D6).
-* ``kind: coefficients`` -- published hydrodynamic coefficients typed in (``remus100.yaml``,
-  Prestero 2001), in the SNAME notation and sign of their source (X_udot < 0, X_uu < 0, ...).
-
-Sign convention inside `AuvParams`: every damping coefficient and every added-mass entry is
-stored as a non-negative magnitude (added_mass = (-X_udot, -Y_vdot, -Z_wdot), ...), damping
-force f_i = -(lin_damp_i + quad_damp_i |nu_i|) nu_i. Axes and frames: see `auv_model`.
+Parameter files (``params/``, every number commented with its source) are ``kind: spheroid``
+(a hull and drag coefficients, every matrix derived by `spheroid_params`; ``sirene.yaml``, D6)
+or ``kind: coefficients`` (published SNAME coefficients in their source's sign; ``remus100``,
+Prestero 2001). `AuvParams` stores magnitudes. Derivation: docs/maths.md §(22)–(23).
 """
 from __future__ import annotations
 
@@ -20,6 +11,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import yaml
@@ -27,7 +19,39 @@ from scipy.special import elliprd
 
 from cpf_coordination.config import ConfigError, Section
 
+__all__ = ["PARAMS_DIR", "AuvParams", "HydroCoeffs", "SpheroidHull", "builtin_vehicles",
+           "ellipsoid_added_mass", "lamb_integrals", "lamb_prolate", "load_vehicle",
+           "params_from_config", "resolve_vehicle", "spheroid_params"]
+
 PARAMS_DIR = Path(__file__).resolve().parent / "params"
+
+
+class HydroCoeffs(NamedTuple):
+    """The model's coefficients as floats (magnitudes, body axes at the CG), built once per vehicle.
+
+    The fast right-hand side unpacks them in this order; damping magnitudes in SNAME names.
+    """
+
+    m11: float              # M = M_RB + M_A = diag(m - X_udot, m - Y_vdot, m - Z_wdot)
+    m22: float
+    m33: float
+    j11: float              # J = J_RB + J_A = diag(I_xx - K_pdot, I_yy - M_qdot, I_zz - N_rdot)
+    j22: float
+    j33: float
+    x_u: float              # linear damping |X_u|, |Y_v|, |Z_w|, |K_p|, |M_q|, |N_r|
+    y_v: float
+    z_w: float
+    k_p: float
+    m_q: float
+    n_r: float
+    x_uu: float             # quadratic damping |X_u|u||, ..., |N_r|r||
+    y_vv: float
+    z_ww: float
+    k_pp: float
+    m_qq: float
+    n_rr: float
+    net_buoyancy: float     # B - W (N), > 0: the vehicle floats up
+    righting: float         # B z_B (N m), the restoring moment's scale
 
 
 @dataclass(frozen=True)
@@ -49,7 +73,7 @@ class AuvParams:
     # derived
     M: np.ndarray = field(init=False, repr=False, compare=False)   # M = M_RB + M_A (diagonal)
     J: np.ndarray = field(init=False, repr=False, compare=False)   # J = J_RB + J_A (diagonal)
-    coeffs: tuple = field(init=False, repr=False, compare=False)   # floats for the fast RHS
+    coeffs: HydroCoeffs = field(init=False, repr=False, compare=False)  # for the fast RHS
 
     def __post_init__(self):
         arrays = {}
@@ -67,9 +91,9 @@ class AuvParams:
         J.flags.writeable = False
         object.__setattr__(self, "M", M)
         object.__setattr__(self, "J", J)
-        object.__setattr__(self, "coeffs", tuple(float(c) for c in (
+        object.__setattr__(self, "coeffs", HydroCoeffs(*(float(c) for c in (
             *M, *J, *arrays["lin_damp"], *arrays["quad_damp"],
-            self.buoyancy - self.weight, self.buoyancy * self.cb_height)))
+            self.buoyancy - self.weight, self.buoyancy * self.cb_height))))
 
     def replace(self, **changes) -> "AuvParams":
         return dataclasses.replace(self, **changes)
@@ -259,36 +283,7 @@ def params_from_config(s: Section) -> AuvParams:
     env.finish()
     s.raw("description", "")
     if kind == "spheroid":
-        hs = s.section("hull")
-        length = hs.number("length", positive=True)
-        mass = hs.number("mass", positive=True)
-        draw = hs.raw("diameter")
-        if draw == "neutral":
-            diameter = None
-        else:
-            diameter = hs.number("diameter", positive=True)
-            if not diameter < length:
-                raise hs.error("diameter", diameter, f"a number < length ({length})")
-        cb = hs.number("cb_above_cg", nonnegative=True)
-        hs.finish()
-        ds = s.section("drag")
-        hull = SpheroidHull(
-            name=name, length=length, mass=mass, rho=rho, g=g, diameter=diameter, cb_height=cb,
-            cd_axial=ds.number("cd_axial", positive=True),
-            cd_crossflow=ds.number("cd_crossflow", positive=True),
-            cf_skin=ds.number("cf_skin", nonnegative=True),
-            linear_speed=ds.number("linear_speed", nonnegative=True),
-            linear_rate=ds.number("linear_rate", nonnegative=True),
-            roll_damping_ratio=ds.number("roll_damping_ratio", nonnegative=True),
-            tau_max=_limits(s))
-        ds.finish()
-        s.finish()
-        if diameter is None:
-            neutral_d = 2.0 * math.sqrt(3.0 * (mass / rho) / (4.0 * math.pi * 0.5 * length))
-            if not neutral_d < length:
-                raise hs.error("diameter", draw, f"a prolate hull: neutral buoyancy gives "
-                               f"D = {neutral_d:.3f} m >= length {length} m for this mass")
-        return spheroid_params(hull, source=s.file or "")
+        return spheroid_params(_hull_from_config(s, name, rho, g), source=s.file or "")
     rb = s.section("rigid_body")
     mass = rb.number("mass", positive=True)
     weight = rb.number("weight", positive=True)
@@ -309,6 +304,40 @@ def params_from_config(s: Section) -> AuvParams:
                      added_inertia=am[3:], weight=weight, buoyancy=buoyancy, cb_height=cb,
                      lin_damp=lin, quad_damp=quad, tau_max=np.array(tau_max),
                      source=s.file or "")
+
+
+def _hull_from_config(s: Section, name: str, rho: float, g: float) -> SpheroidHull:
+    """The ``hull``, ``drag`` and ``limits`` sections of a ``kind: spheroid`` file."""
+    hs = s.section("hull")
+    length = hs.number("length", positive=True)
+    mass = hs.number("mass", positive=True)
+    draw = hs.raw("diameter")
+    if draw == "neutral":
+        diameter = None
+    else:
+        diameter = hs.number("diameter", positive=True)
+        if not diameter < length:
+            raise hs.error("diameter", diameter, f"a number < length ({length})")
+    cb = hs.number("cb_above_cg", nonnegative=True)
+    hs.finish()
+    ds = s.section("drag")
+    hull = SpheroidHull(
+        name=name, length=length, mass=mass, rho=rho, g=g, diameter=diameter, cb_height=cb,
+        cd_axial=ds.number("cd_axial", positive=True),
+        cd_crossflow=ds.number("cd_crossflow", positive=True),
+        cf_skin=ds.number("cf_skin", nonnegative=True),
+        linear_speed=ds.number("linear_speed", nonnegative=True),
+        linear_rate=ds.number("linear_rate", nonnegative=True),
+        roll_damping_ratio=ds.number("roll_damping_ratio", nonnegative=True),
+        tau_max=_limits(s))
+    ds.finish()
+    s.finish()
+    if diameter is None:
+        neutral_d = 2.0 * math.sqrt(3.0 * (mass / rho) / (4.0 * math.pi * 0.5 * length))
+        if not neutral_d < length:
+            raise hs.error("diameter", draw, f"a prolate hull: neutral buoyancy gives "
+                           f"D = {neutral_d:.3f} m >= length {length} m for this mass")
+    return hull
 
 
 def resolve_vehicle(name_or_path: str | Path, base_dir: str | Path | None = None) -> Path | None:
