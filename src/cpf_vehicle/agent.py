@@ -2,15 +2,8 @@
 
 An agent is a pure description: its continuous state x is a numpy vector owned by the caller.
 The path-following controller owns the gamma dynamics (SPEC D1), so gamma (and, for relative
-degree two, gamma_dot) are components of x. The coordination correction v_tilde is an input,
-held constant over a step by the runtime (it is the output of the discrete communication and
-coordination layer); the PF control law is evaluated inside the integrator stages.
-
-Per-step inputs come in a `StepInput`: `v_tilde`; `rate_override`, the scheduled disturbance
-"this agent can only progress with gamma_dot = rate" (when not None the gamma dynamics are
-replaced by gamma_dot = rate; for relative degree two the gamma_dot state is held, see
-`hold_gamma_rate`); and `noise`, a measurement-noise sample of length `noise_size` drawn by the
-runtime from its seeded generator once per step (None when the agent has no noise).
+degree two, gamma_dot) are components of x; the PF law is evaluated inside the integrator
+stages (`rk4_step`). Derivations: docs/maths.md §(14)–(17) and §D7.
 """
 from __future__ import annotations
 
@@ -18,6 +11,10 @@ import abc
 from dataclasses import dataclass
 
 import numpy as np
+
+from .paths import DesiredPath
+
+__all__ = ["Agent", "AgentOutputs", "CoordinationState", "StepInput", "rk4_step"]
 
 
 @dataclass(frozen=True)
@@ -48,7 +45,15 @@ class AgentOutputs:
 
 @dataclass(frozen=True)
 class StepInput:
-    """Inputs held constant over one integration step."""
+    """Inputs held constant over one integration step.
+
+    v_tilde: the coordination correction (the output of the discrete communication and
+    coordination layer). rate_override: the scheduled disturbance "this agent can only progress
+    with gamma_dot = rate" (when not None the gamma dynamics are replaced by gamma_dot = rate;
+    for relative degree two the gamma_dot state is held, see `Agent.hold_gamma_rate`). noise: a
+    measurement-noise sample of length `Agent.noise_size`, drawn by the runtime from its seeded
+    generator once per step (None when the agent has no noise).
+    """
 
     v_tilde: float = 0.0
     rate_override: float | None = None
@@ -56,9 +61,11 @@ class StepInput:
 
 
 class Agent(abc.ABC):
+    """A vehicle model closed by its path-following controller, as the runtime drives it."""
+
     relative_degree: int  # 1 (strict-feedback agents, law (18)) or 2 (AUV, law (25))
     v_r: float            # formation speed (constant speed profile)
-    path: object          # the desired path z_d (cpf_vehicle.paths.Line or Helix)
+    path: DesiredPath     # the desired path z_d
     noise_size: int = 0   # length of the per-step measurement-noise sample (0: no noise)
     noise_std: np.ndarray | None = None  # its standard deviations, shape (noise_size,)
 

@@ -43,11 +43,15 @@ class RateOverride:
 
 @dataclass(frozen=True)
 class Gains:
+    """Coordination gains of one vehicle."""
+
     k: float         # k_i of (18) / (25)
     k2: float = 0.0  # k2_i of (25)
 
 
 class VehicleRuntime:
+    """One vehicle: its state and logic, advanced by `step` in the order documented above."""
+
     def __init__(self, index: int, agent: Agent, logic: CommunicationLogic, gains: Gains,
                  offsets: np.ndarray, dt: float, overrides: tuple[RateOverride, ...] = (),
                  noise_seed: tuple[int, ...] = (0,)):

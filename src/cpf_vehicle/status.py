@@ -1,9 +1,15 @@
-"""What one vehicle reports after each step (the VehicleStatus message mirrors it)."""
+"""What one vehicle reports after each step (the VehicleStatus message mirrors it).
+
+The estimate error and its bound are the paper's (10) (or the delayed (21)); analysis checks
+one against the other (docs/maths.md §(10), §(20)–(21)).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+
+__all__ = ["VehicleStatus"]
 
 
 @dataclass(frozen=True)
@@ -38,7 +44,3 @@ class VehicleStatus:
     rx: int
     rx_rejected: int
     saturated: bool
-
-    @property
-    def bound_violated(self) -> bool:
-        return self.estimate_error > self.estimate_bound + 1e-9
