@@ -1,8 +1,8 @@
 """The time series of a run, the common input of analysis and plots.
 
-Both the in-process runner (directly) and a recording (through `cpf_sim.recording.rebuild`) produce a
-`RunSeries`, so a run and a replay are analysed by the same code. Arrays are allocated once
-(the number of steps is known before the run starts) and filled step by step.
+Both the in-process runner (directly) and a recording (through `cpf_sim.recording.rebuild`)
+produce a `RunSeries`, so a run and a replay are analysed by the same code. Arrays are
+allocated once (the number of steps is known before the run starts) and filled step by step.
 """
 from __future__ import annotations
 

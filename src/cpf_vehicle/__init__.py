@@ -1,1 +1,2 @@
-"""Vehicle models, path-following controllers, the per-vehicle runtime (ROS-free) and the vehicle node."""
+"""Vehicle models, path-following controllers and the per-vehicle runtime (ROS-free); the
+vehicle node in `cpf_vehicle.ros`."""

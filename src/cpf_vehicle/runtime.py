@@ -70,7 +70,7 @@ class VehicleRuntime:
 
     def _coordination(self, t: float, gamma: float, gamma_dot: float) -> float:
         hat, hat_dot = self.logic.neighbour_estimates(t)
-        hat = [g - off for g, off in zip(hat, self.neighbour_offsets)]
+        hat = [g - off for g, off in zip(hat, self.neighbour_offsets, strict=True)]
         gamma = gamma - self.offset
         if self.agent.relative_degree == 1:
             return neighbour_rule(self.gains.k, gamma, hat)
