@@ -1,25 +1,9 @@
 """The logic-based communication system of one agent, as a transport-agnostic state machine.
 
-Two protocols (Section III.C of the paper):
-
-* `broadcast` (no delay): one internal estimator gamma_hat_i, exactly the estimate every
-  neighbour holds of i. At a step where S_i >= 1 the agent broadcasts its state and resets the
-  internal estimator; a receiver resets its copy when the packet is delivered.
-* `delayed` (SPEC D5): one internal estimator per link. A DATA packet is unicast to one
-  neighbour l; l measures tau = t_receive - t_k from the time tag, echoes tau back, and both
-  l's copy and i's internal estimator for link l switch to the packet's prediction at the agreed
-  instant  t_switch = t_k + 2 tau + tau_bar  (eq. (20), SPEC D4; `switch_time`). One packet per
-  link is outstanding at a time: the link is busy from the send until the switch, or until the
-  echo times out (then the packet counts as lost and the agent transmits afresh at that same
-  step, whatever S_i: when only the echo was lost the receiver has switched and the sender has
-  not, and only a fresh packet resynchronizes the link).
-
-Per step the caller does: `receive(t, p)` for each delivered packet (in `Packet.order_key`
-order), then `step(t, state)` which applies due switches and timeouts, evaluates the trigger and
-returns the DATA packets to send; `receive` returns the echoes to send. Every packet carries
-the full state, so any delivered packet resynchronizes its link.
-
-Malformed or unexpected packets are rejected and counted by reason, never applied.
+Two protocols, `broadcast` (no delay) and `delayed` (unicast, delay echo, agreed switch). Per
+step the caller does `receive(t, p)` for each delivered packet, then `step(t, state)`, which
+applies due switches and timeouts, evaluates the trigger and returns the DATA packets.
+Protocols: docs/coordination.md; equations: docs/maths.md (19)-(21).
 """
 from __future__ import annotations
 
@@ -103,6 +87,8 @@ class EstimateReport:
 
 
 class CommunicationLogic:
+    """Agent i's estimator bank (internal and synchronized estimators) and trigger logic."""
+
     def __init__(self, me: int, neighbours: tuple[int, ...], *, model: EstimatorModel,
                  relative_degree: int, trigger: Trigger, priors: dict[int, Packet],
                  delay: DelayProtocol | None = None):

@@ -17,6 +17,8 @@ from .packets import Packet
 
 
 class EstimatorModel(str, Enum):
+    """How a copy of an estimate predicts between packets (SPEC D2)."""
+
     REFERENCE = "reference"   # predicted rate = the transmitted commanded components
     LAST_RATE = "last_rate"   # dead reckoning with the transmitted measured gamma_dot
 

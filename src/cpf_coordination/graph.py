@@ -7,11 +7,15 @@ import numpy as np
 
 
 class GraphError(ValueError):
+    """An edge list that is not a simple graph on the agents 0..n-1."""
+
     pass
 
 
 @dataclass(frozen=True)
 class Graph:
+    """The undirected communication graph G of n agents (edges as (i, j), i < j)."""
+
     n: int
     edges: tuple[tuple[int, int], ...]  # each undirected edge once, as (i, j) with i < j
 

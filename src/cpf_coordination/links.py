@@ -1,14 +1,9 @@
 """The communication medium: topology, per-direction delay models, Bernoulli loss, all seeded.
 
 Shared by the in-process runner and the relay node, so both deliver the same packets at the
-same steps. Delivery semantics (the distributed system reproduces exactly these): a packet sent
-at step k over a direction with delay tau is delivered at step
-
-    m = k + max(1, ceil(tau / dt))          (the first step m > k with t_m >= t_k + tau)
-
-Each direction (i -> j) has its own generator seeded from (seed, i, j), drawn in the order in
-which that direction's packets are submitted (`Relay.submit` sorts a step's packets by
-(sender, kind, sequence)), so the outcome does not depend on process scheduling.
+same steps: a packet sent at step k with delay tau is delivered at m = k + max(1, ceil(tau/dt)),
+and each direction draws from its own seeded generator in a fixed order (docs/maths.md,
+"(20)-(21) Delayed protocol and its bound").
 """
 from __future__ import annotations
 
@@ -36,6 +31,8 @@ class DelayModel:
 
 @dataclass(frozen=True)
 class NoDelay(DelayModel):
+    """tau = 0 (the no-delay, broadcast protocol)."""
+
     low: float = 0.0
     high: float = 0.0
 
@@ -45,6 +42,8 @@ class NoDelay(DelayModel):
 
 @dataclass(frozen=True)
 class ConstantDelay(DelayModel):
+    """tau = value for every packet."""
+
     value: float
 
     @property
@@ -95,6 +94,8 @@ def delivery_step(step: int, tau: float, dt: float) -> int:
 
 @dataclass
 class LinkModel:
+    """Every direction's delay model, the loss probability and their seeded generators."""
+
     graph: Graph
     dt: float
     delays: dict[tuple[int, int], DelayModel]  # every direction (i, j) of every edge
@@ -128,6 +129,8 @@ class LinkModel:
 
 @dataclass
 class RelayCounters:
+    """What the medium did with the packets submitted to it."""
+
     received: int = 0
     delivered: int = 0
     lost: int = 0

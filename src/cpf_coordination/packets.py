@@ -9,6 +9,8 @@ BROADCAST = -1  # receiver id of a packet addressed to every neighbour (no-delay
 
 
 class Kind(IntEnum):
+    """What a packet is: the sender's state (DATA) or a delay echo (ECHO)."""
+
     DATA = 0  # the sender's coordination state, sent on a trigger event
     ECHO = 1  # the receiver's acknowledgement carrying the measured delay (delayed protocol)
 

@@ -1,15 +1,7 @@
-"""Python side of the cpf_msgs interface package.
-
-`cpf_msgs_py/cpf_msgs/` holds the ROS 2 interface package itself (package.xml, CMakeLists.txt,
-msg/*.msg); scripts/setup.sh builds it into the venv, which provides the generated Python
-package `cpf_msgs` (`from cpf_msgs.msg import CoordinationPacket`).
-
-Modules (each imports rclpy-generated code lazily, so importing this package needs no ROS):
-
-- `convert`:   ROS-free dataclasses (Packet, vehicle statuses) <-> cpf_msgs / nav_msgs messages
-- `topics`:    the run's topic names and QoS profiles
-- `yaml_dump`: `ros2 topic echo`-shaped YAML / CSV of any message, message class lookup
-- `schema`:    the MCAP / rosbag2 `ros2msg` schema text of a message type
+"""Python side of the cpf_msgs interface package: `convert` (dataclasses <-> messages), `topics`
+(names and QoS), `schema` (MCAP `ros2msg` schemas), `yaml_dump` (`ros2 topic echo` output).
+`cpf_msgs_py/cpf_msgs/` holds the interface package itself, built into the venv by
+scripts/setup.sh; every module imports without ROS (docs/interfaces.md).
 """
 from pathlib import Path
 

@@ -1,21 +1,8 @@
-"""Conversions between the ROS-free dataclasses and ROS messages.
-
-- `cpf_coordination.packets.Packet` <-> `cpf_msgs/msg/CoordinationPacket`
-- a vehicle status (any object with the fields of `cpf_vehicle.status.VehicleStatus`) ->
-  `cpf_msgs/msg/VehicleStatus` and `nav_msgs/msg/Odometry`; the message -> those fields
-  (`status_fields`), so this adapter does not depend on the vehicle package
-- a (N, 3) array of points -> `nav_msgs/msg/Path`
-
-Time. Header stamps are `builtin_interfaces/Time` (integer seconds + nanoseconds), so a stamp
-is the sim time rounded to the nearest nanosecond and does NOT give back the float the
-simulation used: e.g. t = 3 * 0.05 = 0.15000000000000002 is stamped 0 s 150000000 ns, which
-reads back as 0.15. The lockstep distributed run must reproduce the in-process run bit for
-bit, so the messages also carry the integer lockstep `step`, and the receiver reconstructs
-the time as `step * dt` -- the very expression the runtime uses for t_k -- never from the
-stamp. Senders must therefore stamp packets with t_k = step * dt (the runtime's convention).
-
-rclpy-generated classes are imported inside the functions, so importing this module needs
-no ROS installation.
+"""Conversions between the ROS-free dataclasses and ROS messages: packets both ways, vehicle
+statuses (duck-typed, so this adapter needs no vehicle package) to VehicleStatus and Odometry
+and back to fields, points to a nav_msgs/Path. Times come from the integer `step`, never from
+a header stamp: docs/interfaces.md, "Time on the wire". ROS message classes are imported
+inside the functions, so the module imports without ROS.
 """
 from __future__ import annotations
 

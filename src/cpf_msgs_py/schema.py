@@ -1,21 +1,6 @@
-"""MCAP / rosbag2 `ros2msg` schema text of a message type, without ROS at run time.
-
-The format is the one rosbag2 (`rosbag2_cpp::LocalMessageDefinitionSource::get_full_text`)
-writes and `mcap_ros2` / `rosbags` read: the root type's .msg file verbatim, then for every
-nested type (depth first; a type's dependencies in sorted order; each type once)
-
-    \\n
-    ================================================================================\\n
-    MSG: pkg/Type\\n
-    <pkg/Type's .msg file verbatim>
-
-Dependencies are found the way rosbag2 finds them: the first word of every line that is not
-a primitive type (a type without a package means the referring package's type).
-
-The .msg files are looked up in `<prefix>/share/<pkg>/msg/<Type>.msg` for every prefix on
-AMENT_PREFIX_PATH, then the running interpreter's prefix (the venv, where the ROS wheels and
-cpf_msgs live; AMENT_PREFIX_PATH is not needed there), then, for cpf_msgs only, this
-package's copy of the sources.
+"""MCAP / rosbag2 `ros2msg` schema text of a message type, without ROS at run time: byte for
+byte what rosbag2 writes into an MCAP Schema record. Format and lookup: docs/interfaces.md,
+"Message schemas in recordings".
 """
 from __future__ import annotations
 

@@ -1,24 +1,7 @@
-"""`ros2 topic echo`-shaped output of any ROS 2 message, without rosidl_runtime_py.
-
-The PyPI wheels ship no `rosidl_runtime_py`; this module reproduces what `ros2 topic echo`
-uses of it (rosidl_runtime_py.convert: message_to_ordereddict, message_to_yaml,
-message_to_csv), working only from each message class's `get_fields_and_field_types()` and
-`SLOT_TYPES`, so it handles every message type:
-
-- nested messages become nested mappings, in .msg field order;
-- sequences and arrays become YAML lists (numpy scalars become Python numbers);
-- floats are formatted by PyYAML exactly as ros2cli prints them (1.0, 0.1, 1.0e+20, .nan);
-- `bytes` values become strings of the corresponding characters, as rosidl_runtime_py does;
-- `truncate_length` cuts strings and sequences (appending '...'), `no_arr` replaces arrays by
-  '<sequence type: float64, length: 3>' / '<array type: float64[3]>' and `no_str` replaces
-  strings by '<string length: <N>>', like ros2cli's --truncate-length / --no-arr / --no-str.
-
-`ros2 topic echo` prints message_to_yaml(msg) followed by a '---' line; with --csv it prints
-message_to_csv(msg).
-
-One deliberate difference: rosidl_runtime_py's message_to_csv with no_arr=True crashes (it
-passes the type *string* of get_fields_and_field_types() where a rosidl type is needed);
-here it abbreviates arrays the same way as the YAML output does.
+"""`ros2 topic echo`-shaped output of any ROS 2 message, without rosidl_runtime_py (the PyPI
+wheels ship none): what `ros2 topic echo` uses of rosidl_runtime_py.convert, from each
+message class's field list alone. Its rules and one deliberate difference:
+docs/interfaces.md, "Echo output".
 """
 from __future__ import annotations
 

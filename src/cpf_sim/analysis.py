@@ -2,28 +2,7 @@
 
 Everything here is a pure function of a `RunSeries` (plus the scenario's graph, offsets and
 windows), so an in-process run and a replayed recording are summarised by the same code.
-
-Conventions (SPEC section 6):
-
-* **PF error** at step k: ``sum_i pf_error[k, i]`` = sum_i |p_i - p_di(gamma_i)| (metres).
-* **Coordination error** at step k: ``sum_{(i,j) in E} |(gamma_i - off_i) - (gamma_j - off_j)|``,
-  i.e. |gamma_i - gamma_j - dgamma_ij| with dgamma_ij = off_i - off_j (gamma units). Edges are
-  0-based vehicle indices, each undirected edge listed once.
-* **Windows are half-open, [t0, t1)**, for samples and packets alike: a sample or a packet at
-  time t belongs to the window iff t0 <= t < t1. A packet sent exactly at t1 therefore belongs
-  to the *next* window, so adjacent windows ([100,150), [150,250)) partition time without
-  counting anything twice. Comparisons carry a tolerance of 1e-6 * dt so that a time stamp
-  that is k*dt up to rounding (150.00000000000003) is treated as exactly on the boundary.
-  A packet's time is its send stamp (`packets["t"]`).
-* **estimate_bound_violations** counts (step, vehicle) pairs with
-  ``estimate_error > estimate_bound + 1e-9`` (`bound_violations`): a step at
-  which two vehicles violate the bound counts twice. Zero means the invariant (10) held.
-* Transmission counts (`tx`, `tx_total`, window `tx`) count DATA packets of the packets table;
-  with per-link unicast (delayed protocol) one trigger event to two neighbours is two packets.
-  `broadcast_fraction` = tx_total / (n_vehicles * n_steps), the share of what sending a packet
-  at every step would cost.
-* Values that cannot be computed (a window without samples, a non-finite statistic) are
-  ``None`` (JSON null), never NaN, so `summary.json` is strict JSON.
+Conventions (windows, counts, tolerances): docs/results.md.
 """
 from __future__ import annotations
 

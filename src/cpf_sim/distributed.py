@@ -21,11 +21,15 @@ from .scenario import Scenario
 
 
 class RunFailed(RuntimeError):
+    """A distributed run that did not complete; the message names the cause."""
+
     pass
 
 
 @dataclass
 class NodeProcess:
+    """One node process of a run, with its log file."""
+
     name: str
     popen: subprocess.Popen
     log: Path

@@ -16,6 +16,8 @@ FIRST, LAST = 10, 200  # FastDDS maps domains 0..232 to ports; stay clear of 0 (
 
 
 class DomainLease:
+    """A ROS_DOMAIN_ID held by this process (an flock) until released."""
+
     def __init__(self, domain_id: int, handle):
         self.domain_id, self._handle = domain_id, handle
 

@@ -1,25 +1,7 @@
-"""The paper's figures of a run (Figs. 2 and 3 of Aguiar & Pascoal, CDC 2007), as PNG files.
-
-`write_figures` writes, into a run folder:
-
-* ``fig_trajectories.png`` (Fig. 2): every vehicle's trajectory (solid) and the desired point it
-  chased (dashed, ``series.desired``), a start marker, and the vehicles at a few common instants
-  (one marker shape per instant) joined along the communication graph's edges, so the formation
-  is visible (in the paper's scenario the vehicles line up along a horizontal radial line). The
-  plot is 3-D with equal scale on all axes, except that the vertical extent is drawn at least
-  ``MIN_Z_ASPECT`` of the horizontal one (a nearly flat scene would be unreadable). When every z
-  (trajectories and paths) is the same, the scene is planar and a 2-D plot with equal axes is
-  drawn instead.
-* ``fig_errors.png`` (Fig. 3): three panels sharing the time axis: the overall PF error
-  sum_i |p_i - p_di|, the coordination error sum_E |gamma_i - gamma_j - dgamma_ij| and the
-  communication signal sigma_i of every vehicle (one row each, toggling at each transmission).
-* ``fig_transmissions.png``: a raster of the send instants per vehicle (DATA: tall coloured
-  ticks, ECHO: short black ticks) and the cumulative packet count per vehicle.
-
-Only the Agg backend is used (no screen needed). Long series are decimated for drawing
-(min/max envelope for error curves, so peaks survive; change points for step signals, which is
-exact), so an 8000-step, 3-vehicle run plots in well under a second per figure. Pixel sizes are
-fixed (`FIG_SIZES` at `DPI`; no tight bounding box), so tests can check them.
+"""The paper's figures of a run (Figs. 2 and 3 of Aguiar & Pascoal, CDC 2007), as PNG files:
+`fig_trajectories.png`, `fig_errors.png` and `fig_transmissions.png`, written by
+`write_figures` from a `RunSeries` with the Agg backend (no screen). What each shows, and how
+long series are decimated: docs/results.md, "The figures".
 """
 from __future__ import annotations
 

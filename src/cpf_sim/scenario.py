@@ -39,6 +39,8 @@ DEFAULT_SCENARIO = SCENARIO_DIR / "paper_auv3.yaml"
 # -- the checked scenario ----------------------------------------------------------------------
 @dataclass
 class AgentSpec:
+    """One agent of a scenario: its model, gains, trigger and scheduled events."""
+
     name: str
     agent: Agent
     gains: Gains
@@ -48,6 +50,8 @@ class AgentSpec:
 
 @dataclass
 class Scenario:
+    """A validated scenario: everything a run needs, and the pieces it builds."""
+
     name: str
     file: str
     data: dict                 # the scenario mapping after overrides (what nodes receive)

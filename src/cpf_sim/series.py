@@ -26,6 +26,8 @@ PACKET_DTYPE = np.dtype([("step", "i8"), ("t", "f8"), ("sender", "i8"), ("receiv
 
 @dataclass
 class RunSeries:
+    """Every vehicle's record at every step of a run, and the packets sent."""
+
     names: list[str]
     dt: float
     t: np.ndarray                                 # (K,)

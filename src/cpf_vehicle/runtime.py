@@ -1,19 +1,7 @@
 """One vehicle's step: communication logic, coordination law, PF controller and integration.
 
 Both the in-process runner and the vehicle node call `VehicleRuntime.step`, so they compute the
-same numbers. Order of operations at step k (t_k = k dt), the one documented order:
-
- 1. apply the packets delivered for step k, in (sender, kind, sequence) order -> echoes;
- 2. if a rate override starts at this step, reset the gamma-rate state (`hold_gamma_rate`);
- 3. coordination law from the neighbours' estimates at t_k -> v_tilde (held over the step);
- 4. trigger: apply due estimator switches and timeouts, then S_i >= 1 -> DATA packets carrying
-    the state at t_k and the commanded components the vehicle uses over [t_k, t_k+1];
- 5. record the status at t_k (after the trigger decision);
- 6. integrate the closed loop with RK4 from t_k to t_(k+1) (PF law evaluated in the stages,
-    v_tilde and the noise sample held), then project the state onto its manifold.
-
-The packets returned (echoes first, then DATA) are "sent at step k"; the medium delivers them
-at a later step (`cpf_coordination.links`).
+same numbers. The order of one step, and why: docs/coordination.md, "The order of one step".
 """
 from __future__ import annotations
 

@@ -1,11 +1,9 @@
 """The relay node: the communication medium of a run (topology, delays, loss, all seeded).
 
 It only moves data: scheduling is `cpf_coordination.links.Relay`, the very object the
-in-process runner uses. A vehicle's VehicleStatus k is its acknowledgement of step k: it comes
-after its packets of step k, and its cumulative tx + echoes say how many there are. Once the
-relay holds every status k and the packets they announce, it schedules them, publishes the
-Deliveries due at step k+1 (the senders' messages, unchanged), then Ack{k} to the clock. While
-a step waits for over a second, RelayStats.waiting_for names the vehicles it waits for.
+in-process runner uses. A vehicle's status k acknowledges step k and announces its packets;
+with all of them in, the relay publishes the Deliveries due at k+1 (the senders' messages,
+unchanged) and Ack{k} (docs/architecture.md, "One step, through both runners").
 
     python -m cpf_sim.ros.relay --ros-args -p scenario_file:=run/scenario.yaml
 """
