@@ -89,7 +89,7 @@ def main():
         bare.mkdir()
         (bare / "scenario.yaml").write_text(yaml.safe_dump(scenario.data, sort_keys=False))
         last = {}
-        run_distributed(scenario, bare, lambda k, wall, tx: last.update(wall=wall),
+        run_distributed(scenario, bare, lambda k, wall, *_: last.update(wall=wall),
                         record=False, log=open(os.devnull, "w"))
         report("distributed lockstep, no recorder", last["wall"])
 

@@ -37,9 +37,12 @@ def make_series(k_steps: int, n: int, dt: float, packets=(), **fields) -> RunSer
     for k, v in fields.items():
         assert data[k].shape == np.shape(v), k
         data[k] = np.asarray(v, dtype=data[k].dtype)
+    for f in ("held", "link_bound", "held_sequence", "link_sequence"):
+        data[f] = np.zeros((k_steps, 0))          # no neighbour pairs
     t = np.arange(k_steps) * dt
     pk = np.array([tuple(p) for p in packets], dtype=PACKET_DTYPE)
-    return RunSeries([f"auv{i + 1}" for i in range(n)], dt, t, data, pk, lost=0)
+    return RunSeries([f"auv{i + 1}" for i in range(n)], dt, t, data, pk,
+                     pairs=np.zeros((0, 2), dtype=np.int64), lost=0)
 
 
 def pkt(step, dt, sender, kind=0, receiver=-1, seq=0):

@@ -1,17 +1,33 @@
-"""cpf_sim.bag: recordings written by BagWriter read back by cpf and by other ros2 MCAP tools
-(mcap_ros2, rosbags); rosbag2 version-9 metadata; truncated files and things that are not
-recordings. No ROS graph is joined (rclpy is used only to serialize messages)."""
+"""cpf_sim.recording: recordings written by BagWriter read back by cpf and by other ros2 MCAP
+tools (mcap_ros2, rosbags); rosbag2 version-9 metadata; truncated files and things that are not
+recordings; the run rebuilt from a recording. No ROS graph is joined (rclpy is used only to
+serialize messages)."""
 from __future__ import annotations
 
+import json
 import re
+from pathlib import Path
 
 import pytest
 import yaml
+from cpf_msgs.msg import RunControl, Step, VehicleStatus
+from mcap.reader import make_reader
+from mcap_ros2.reader import read_ros2_messages
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from std_msgs.msg import String
 
-from cpf_sim.bag import (METADATA_FILE, BagWriter, NotARecording, RecordingError, bag_info,
-                         format_bag_info, iter_messages, offered_qos_yaml, open_bag,
-                         parse_offered_qos)
+from cpf_msgs_py import topics
+from cpf_sim.recording import METADATA_FILE, IncompleteRecording, NotARecording, RecordingError
+from cpf_sim.recording.info import bag_info, format_bag_info
+from cpf_sim.recording.qos import offered_qos_yaml, parse_offered_qos
+from cpf_sim.recording.reader import iter_messages, open_bag
+from cpf_sim.recording.rebuild import analyze_recording
+from cpf_sim.recording.writer import BagWriter
+from cpf_sim.scenario import load_scenario
 
+ROOT = Path(__file__).resolve().parents[1]
 NS = 1_000_000_000
 T0 = 1_765_000_000 * NS          # some epoch time
 STATUS = "cpf_msgs/msg/VehicleStatus"
@@ -31,8 +47,6 @@ RELIABLE_VOLATILE = dict(RELIABLE_LATCHED, durability="volatile", lifespan={"sec
 
 
 def status(step: int):
-    from cpf_msgs.msg import VehicleStatus
-
     m = VehicleStatus()
     m.header.frame_id = "world"
     m.header.stamp.sec, m.header.stamp.nanosec = divmod(step * 50_000_000, NS)
@@ -41,19 +55,18 @@ def status(step: int):
     m.position.x, m.position.y, m.position.z = 1.0 + step, -2.0, -5.0
     m.neighbours = [0, 2]
     m.estimates = [0.1 * step, -0.1 * step]
+    # rosbags mis-sizes an empty sequence of 8-byte elements; a vehicle always has neighbours
+    m.estimate_sequences, m.link_sequences = [step, step], [step // 3, step // 3]
+    m.link_bounds = [0.5, 0.5]
     m.tx, m.saturated = step // 3, step % 2 == 0
     return m
 
 
 def string(text: str):
-    from std_msgs.msg import String
-
     return String(data=text)
 
 
 def serialize(msg) -> bytes:
-    from rclpy.serialization import serialize_message
-
     return serialize_message(msg)
 
 
@@ -123,9 +136,6 @@ def test_bagwriter_round_trip(tmp_path):
             "Type: std_msgs/msg/String | Count: 5 | Serialization Format: cdr\n") in text
     assert "\nDuration:          1.950000000s\n" in text
 
-    from cpf_msgs.msg import VehicleStatus
-    from rclpy.serialization import deserialize_message
-
     first = deserialize_message(got[0][3], VehicleStatus)
     assert (first.step, first.name, list(first.estimates)) == (0, "auv2", [0.0, 0.0])
 
@@ -171,8 +181,6 @@ def test_metadata_yaml_is_rosbag2_version_9(tmp_path):
     assert topics["/chatter"]["topic_metadata"]["offered_qos_profiles"] == [RELIABLE_LATCHED] * 2
 
     # inside the MCAP file, as rosbag2_storage_mcap writes it
-    from mcap.reader import make_reader
-
     with open(tmp_path / "rec" / "rec_0.mcap", "rb") as f:
         reader = make_reader(f)
         assert reader.get_header().profile == "ros2"
@@ -192,8 +200,6 @@ def test_metadata_yaml_is_rosbag2_version_9(tmp_path):
 
 # -- other tools --------------------------------------------------------------------------------
 def test_decodes_with_mcap_ros2(tmp_path):
-    from mcap_ros2.reader import read_ros2_messages
-
     written = write_bag(tmp_path / "rec")
     got = list(read_ros2_messages(str(tmp_path / "rec" / "rec_0.mcap")))
     assert [(m.channel.topic, m.schema.name, m.log_time_ns) for m in got] == \
@@ -209,9 +215,6 @@ def test_decodes_with_mcap_ros2(tmp_path):
 
 
 def test_decodes_with_rosbags(tmp_path):
-    from rosbags.rosbag2 import Reader
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
     written = write_bag(tmp_path / "rec")
     store = get_typestore(Stores.ROS2_JAZZY)
     with Reader(tmp_path / "rec") as reader:       # parses metadata.yaml (version 9)
@@ -239,8 +242,6 @@ NOTE = re.compile(r"truncated recording: read (\d+) messages up to \w{3} [ \d]\d
 
 def chunk_spans(mcap) -> list[tuple[int, int]]:
     """(start offset, length) of every chunk of a complete .mcap, from its chunk index."""
-    from mcap.reader import make_reader
-
     with open(mcap, "rb") as f:
         summary = make_reader(f).get_summary()
     return sorted((c.chunk_start_offset, c.chunk_length) for c in summary.chunk_indexes)
@@ -320,3 +321,74 @@ def test_not_a_recording(tmp_path):
         open_bag(tmp_path / "rec")
     # all of them are RecordingErrors (what the cpf bag verbs turn into one-line errors)
     assert issubclass(NotARecording, RecordingError)
+
+
+# -- the run rebuilt from its recording ---------------------------------------------------------
+SHORT_RUN = load_scenario(ROOT / "scenarios" / "paper_auv3.yaml", t_final=0.1)   # 3 steps
+
+
+def write_run(directory, statuses, control=None, scenario=True):
+    """A recording of SHORT_RUN: /cpf/scenario, one /cpf/step per step (0.1 s apart), the
+    statuses [(topic vehicle name, status vehicle index, step)] and, last, a RunControl
+    (state, last_step, reason)."""
+    t = T0
+    with BagWriter(directory) as w:
+        channels = {}
+
+        def write(topic, type_name, msg):
+            nonlocal t
+            if topic not in channels:
+                channels[topic] = w.add_topic(topic, type_name)
+            w.write(channels[topic], serialize(msg), t)
+            t += NS // 10
+
+        if scenario:
+            write(topics.SCENARIO, STRING, string(yaml.safe_dump(SHORT_RUN.data)))
+        for k in range(SHORT_RUN.n_steps):
+            write(topics.STEP, "cpf_msgs/msg/Step", Step(step=k))
+            for name, index, step in statuses:
+                if step == k:
+                    write(topics.status_topic(name), STATUS,
+                          VehicleStatus(step=step, vehicle=index, name=name))
+        if control is not None:
+            state, last_step, reason = control
+            write(topics.CONTROL, "cpf_msgs/msg/RunControl",
+                  RunControl(state=state, last_step=last_step, reason=reason))
+
+
+def every_status():
+    return [(name, i, k) for k in range(SHORT_RUN.n_steps)
+            for i, name in enumerate(SHORT_RUN.names)]
+
+
+def test_analyze_recording_rebuilds_the_run(tmp_path):
+    write_run(tmp_path / "recording", every_status(), (RunControl.DONE, 2, ""))
+    summary = analyze_recording(tmp_path / "recording", tmp_path / "replot")
+    assert summary["mode"] == "distributed" and summary["steps"] == SHORT_RUN.n_steps
+    n = 1 + SHORT_RUN.n_steps * (1 + len(SHORT_RUN.names))     # messages before DONE
+    assert summary["wall_s"] == pytest.approx((n - 1) * 0.1)   # from the first step to DONE
+    assert json.loads((tmp_path / "replot" / "summary.json").read_text()) == summary
+    assert (tmp_path / "replot" / "series.npz").is_file()
+
+
+def test_analyze_recording_says_why_the_run_cannot_be_rebuilt(tmp_path):
+    write_run(tmp_path / "no_scenario", every_status(), scenario=False)
+    with pytest.raises(IncompleteRecording, match=r"holds no /cpf/scenario message"):
+        analyze_recording(tmp_path / "no_scenario", tmp_path / "out")
+
+    only_auv1 = [s for s in every_status() if s[0] == "auv1"]
+    write_run(tmp_path / "aborted", only_auv1, (RunControl.ABORTED, 1, "test stop"))
+    with pytest.raises(IncompleteRecording, match=r"no status of auv2 at step 0 \(6 records "
+                                                  r"missing\); the run was aborted after step "
+                                                  r"1: test stop$"):
+        analyze_recording(tmp_path / "aborted", tmp_path / "out")
+
+    write_run(tmp_path / "no_end", only_auv1)
+    with pytest.raises(IncompleteRecording, match=r"holds no /cpf/control message"):
+        analyze_recording(tmp_path / "no_end", tmp_path / "out")
+
+    swapped = [("auv1", 1, 0)] + every_status()[1:]
+    write_run(tmp_path / "swapped", swapped, (RunControl.DONE, 2, ""))
+    with pytest.raises(RecordingError, match=r"/auv1/status carries a status of vehicle 1"):
+        analyze_recording(tmp_path / "swapped", tmp_path / "out")
+    assert not (tmp_path / "out").exists()

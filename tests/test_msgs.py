@@ -62,7 +62,9 @@ def make_status(step: int = 3) -> VehicleStatus:
         angular_velocity=np.array([0.0, 0.01, -0.02]),
         pf_error=1.0000000000000002, tracking_error=0.7071067811865476,
         lyapunov=12.5, trigger_index=0.999999999, estimate_error=0.49999999,
-        estimate_bound=0.5, neighbours=(2, 3), estimates=(0.30000000000000004, -2.5e-8),
+        estimate_bound=0.5, threshold=0.5, neighbours=(2, 3),
+        estimates=(0.30000000000000004, -2.5e-8), estimate_sequences=(7, 2**63),
+        link_bounds=(0.5625, math.inf), link_sequences=(7, 0),
         tx=2**64 - 1, echoes=4, rx=123456789, rx_rejected=0, saturated=True)
 
 
@@ -73,13 +75,16 @@ def assert_status_equal(a: VehicleStatus, b: VehicleStatus) -> None:
         assert type(getattr(a, name)) is type(getattr(b, name)), name
     for name in ("t", "gamma", "gamma_dot", "v_tilde", "omega_bar", "pf_error",
                  "tracking_error", "lyapunov", "trigger_index", "estimate_error",
-                 "estimate_bound"):
+                 "estimate_bound", "threshold"):
         assert bits(getattr(a, name)) == bits(getattr(b, name)), name
     for name in ("position", "desired", "orientation", "linear_velocity", "angular_velocity"):
         va, vb = getattr(a, name), getattr(b, name)
         assert isinstance(vb, np.ndarray) and vb.dtype == np.float64 and vb.shape == va.shape
         assert va.tobytes() == vb.tobytes(), name
     assert [bits(e) for e in a.estimates] == [bits(e) for e in b.estimates]
+    assert [bits(e) for e in a.link_bounds] == [bits(e) for e in b.link_bounds]
+    assert a.estimate_sequences == b.estimate_sequences
+    assert a.link_sequences == b.link_sequences
     assert isinstance(b.estimates, tuple) and isinstance(b.neighbours, tuple)
 
 
@@ -168,7 +173,8 @@ def test_status_round_trip_is_exact():
 def test_status_accepts_numpy_scalars_and_empty_neighbours():
     s = make_status()
     s = VehicleStatus(**{**s.__dict__, "gamma": np.float64(0.25), "tx": np.int64(5),
-                         "saturated": np.bool_(False), "neighbours": (), "estimates": ()})
+                         "saturated": np.bool_(False), "neighbours": (), "estimates": (),
+                         "estimate_sequences": (), "link_bounds": (), "link_sequences": ()})
     back = VehicleStatus(**convert.status_fields(convert.status_to_msg(s, "auv1"), dt=DT))
     assert back.gamma == 0.25 and back.tx == 5 and back.saturated is False
     assert back.neighbours == () and back.estimates == ()
@@ -219,7 +225,8 @@ def test_message_definitions():
         ("inbox_counts", "sequence<uint32>")]
     assert list(Ack.get_fields_and_field_types().items()) == [
         ("step", "int64"), ("participant", "string"), ("sent", "uint32"),
-        ("vehicles", "sequence<string>"), ("deliveries", "sequence<uint32>")]
+        ("vehicles", "sequence<string>"), ("deliveries", "sequence<uint32>"),
+        ("diverged_at", "double"), ("divergence_cause", "string")]
     assert list(RunControl.get_fields_and_field_types().items()) == [
         ("state", "uint8"), ("last_step", "int64"), ("reason", "string")]
     assert list(RelayStats.get_fields_and_field_types()) == [
@@ -230,8 +237,8 @@ def test_message_definitions():
         "header", "step", "vehicle", "name", "gamma", "gamma_dot", "v_tilde", "omega_bar",
         "position", "desired", "orientation", "linear_velocity", "angular_velocity",
         "pf_error", "tracking_error", "lyapunov", "trigger_index", "estimate_error",
-        "estimate_bound", "neighbours", "estimates", "tx", "echoes", "rx", "rx_rejected",
-        "saturated"]
+        "estimate_bound", "threshold", "neighbours", "estimates", "estimate_sequences",
+        "link_bounds", "link_sequences", "tx", "echoes", "rx", "rx_rejected", "saturated"]
     assert fields["neighbours"] == "sequence<int32>" and fields["tx"] == "uint64"
     # every field is commented in the .msg files (comments show in `ros2 interface show`)
     for name in ("CoordinationPacket", "VehicleStatus", "Step", "Ack", "RunControl",

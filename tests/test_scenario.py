@@ -57,7 +57,7 @@ BAD = [
      "widows", "{'settle'", "no such key here"),
     ("typo_in_section", RING, lambda d: d["communication"].update(estimater="last_rate"),
      "communication.estimater", "'last_rate'",
-     "no such key here (known keys: c, c_dot, estimator)"),
+     "no such key here (known keys: c, c_dot, estimator, trigger)"),
     ("typo_in_agent", RING, lambda d: d["agents"][1]["controller"].update(k_1=2.0),
      "agents[1].controller.k_1", "2.0", "no such key here"),
     ("unknown_estimator_model", RING, _set(["communication", "estimator"], "kalman"),

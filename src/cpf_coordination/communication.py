@@ -8,10 +8,10 @@ a step and the bounds reported: docs/coordination.md; derivations: docs/maths.md
 """
 from __future__ import annotations
 
-import math
-from collections import Counter, deque
+from collections import Counter
 from dataclasses import dataclass, field
 
+from .bounds import EQ21_HOLDS, Eq21Window, HeldCopyBound
 from .delay_protocol import TIME_TOL, DelayProtocol, switch_time
 from .estimators import Estimate, EstimatorModel, estimate_from
 from .packets import BROADCAST, Kind, Packet
@@ -34,14 +34,12 @@ class _Link:
     internal: Estimate
     internal_sequence: int = 0            # the packet `internal` comes from (0: the prior)
     outstanding: _Outstanding | None = None
-    # per step over the last window_steps steps: |delta gamma_tilde| and the threshold, for the
-    # eq. (21) bound
-    variation: deque = field(default_factory=deque)
-    thresholds: deque = field(default_factory=deque)
-    last_error: float = 0.0
+    window: Eq21Window | None = None      # delayed links: the eq. (21) bound
     last_send: float = 0.0                # the prior counts as sent at t = 0
     # set by an echo timeout: transmit afresh at this step whatever S_i (SPEC D5)
     resend: bool = False
+    switched: bool = False                # this step's `advance` switched the estimator
+    timed_out: bool = False               # ... or timed the echo out
 
 
 @dataclass
@@ -57,20 +55,24 @@ class _Copy:
 @dataclass(frozen=True)
 class LinkReport:
     """What neighbour l holds of this agent at t_k if nothing was lost: the packet its copy comes
-    from, and the bound the copy's error |gamma_hat - gamma_i| must respect there."""
+    from, the bound the copy's error |gamma_hat - gamma_i| must respect there, and whether
+    eq. (21)'s assumptions hold (`bounds.EQ21_*`)."""
 
     sequence: int
     bound: float
+    assumption: int = EQ21_HOLDS
 
 
 @dataclass(frozen=True)
 class EstimateReport:
-    """After the trigger decision: the internal estimator closest to its bound, the policy's
-    threshold eps(t_k), and per neighbour what it holds of this agent."""
+    """After the trigger decision: the internal estimator closest to its bound (with the
+    assumption code of its link), the policy's threshold eps(t_k), and per neighbour what it
+    holds of this agent."""
 
     trigger_index: float
     error: float
     bound: float
+    assumption: int
     threshold: float
     links: tuple[LinkReport, ...]
 
@@ -90,17 +92,17 @@ class CommunicationLogic:
         self.delay = delay
         own = estimate_from(model, relative_degree, priors[me])
         link_ids = self.neighbours if delay else (BROADCAST,)
-        self.links = {l: _Link(own) for l in link_ids}
+        self.links = {l: _Link(own, window=Eq21Window(delay.window_steps) if delay else None)
+                      for l in link_ids}
         self.copies = {j: _Copy(estimate_from(model, relative_degree, priors[j]))
                        for j in self.neighbours}
         self.sequence = 0
         self.tx = self.echoes = self.rx = self.timeouts = 0
         self.rejected: Counter[str] = Counter()
-        # no delay: what the neighbours hold at t_k is the internal estimator as it stood
-        # after step k-1 (delivery takes one step); its error then, the threshold then, and
-        # its error at t_k before this step's decision
+        # no delay: the neighbours hold the estimator as it stood after step k-1 (delivery
+        # takes one step): its sequence, and its error at t_k before this step's decision
+        self._held = HeldCopyBound()
         self._sent_before = 0
-        self._previous = (0.0, math.nan)      # (error after the decision, threshold) at t_k-1
         self._held_error = 0.0
 
     # -- receiving ---------------------------------------------------------------------------
@@ -169,6 +171,7 @@ class CommunicationLogic:
             if out.switch_at is not None and out.switch_at <= t + TIME_TOL:
                 link.internal, link.outstanding = out.estimate, None
                 link.internal_sequence = out.packet.sequence
+                link.switched = True
             elif (out.switch_at is None
                   and t >= out.packet.stamp + self.delay.echo_timeout - TIME_TOL):
                 # echo lost (or data lost): transmit afresh at this step (SPEC D5). If only the
@@ -176,7 +179,7 @@ class CommunicationLogic:
                 # while this internal estimator has not: waiting for S_i >= 1 would leave the
                 # link desynchronized; the fresh packet resynchronizes it at its agreed switch.
                 link.outstanding = None
-                link.resend = True
+                link.resend = link.timed_out = True
                 self.timeouts += 1
 
     def _trigger_input(self, t: float, link: _Link, gamma: float, gamma_dot: float,
@@ -222,47 +225,35 @@ class CommunicationLogic:
 
     def report(self, t: float, gamma: float, gamma_dot: float,
                disagreement: float = 0.0) -> EstimateReport:
-        """After the trigger decision; call once per step (see docs/coordination.md).
+        """After the trigger decision; call once per step (docs/coordination.md).
 
-        Own estimators: |gamma_tilde| < eps(t) (10) with no delay; with delays eq. (21) in
-        discrete form, max eps + sum of |gamma_tilde(t_m) - gamma_tilde(t_(m-1))| over the last
-        `window_steps` steps (it holds when every busy period is shorter than the window).
-        Neighbours' copies: no delay, the copy is this agent's estimator after step k-1, so
-        |error| <= eps(t_(k-1)) + |its drift over the step|; delayed, the copy equals the
-        link's internal estimator and its eq. (21) bound applies.
+        Own estimators: |gamma_tilde| < eps(t) (10) with no delay, the discrete eq. (21) with
+        delays (`Eq21Window`). Neighbours' copies: no delay, `HeldCopyBound`; delayed, the
+        copy equals the link's internal estimator and the same eq. (21) bound applies.
         """
         eps = self.trigger.threshold(t, disagreement)
-        worst, bounds, errors = None, {}, {}
+        worst, links = None, {}
         for l, link in self.links.items():
             x = self._trigger_input(t, link, gamma, gamma_dot, disagreement)
-            e = x.gamma_tilde
-            bound = eps
-            if self.delay is not None:
-                link.variation.append(abs(e - link.last_error))
-                link.thresholds.append(eps)
-                link.last_error = e
-                if len(link.variation) > self.delay.window_steps:
-                    link.variation.popleft()
-                    link.thresholds.popleft()
-                bound = max(link.thresholds) + sum(link.variation)
-            bounds[l], errors[l] = bound, e
-            candidate = (self.trigger.index(x), abs(e), bound)
+            index, e = self.trigger.index(x), x.gamma_tilde
+            bound, assumption = eps, EQ21_HOLDS
+            if link.window is not None:
+                bound = link.window.observe(e, eps)
+                assumption = link.window.classify(index=index, idle=link.outstanding is None,
+                                                  switched=link.switched,
+                                                  timed_out=link.timed_out)
+                link.switched = link.timed_out = False
+            links[l] = LinkReport(link.internal_sequence, bound, assumption)
+            candidate = (index, abs(e), bound, assumption)
             if worst is None or candidate[1] - candidate[2] > worst[1] - worst[2]:
                 worst = candidate
-        return EstimateReport(*worst, threshold=eps,
-                              links=self._link_reports(eps, bounds, errors))
-
-    def _link_reports(self, eps: float, bounds: dict, errors: dict) -> tuple[LinkReport, ...]:
         if self.delay is not None:
-            return tuple(LinkReport(self.links[l].internal_sequence, bounds[l])
-                         for l in self.neighbours)
-        error_before, eps_before = self._previous
-        if math.isnan(eps_before):
-            eps_before = eps                  # t = 0: the copies are the agreed priors
-        held = LinkReport(self._sent_before,
-                          eps_before + abs(self._held_error - error_before))
-        self._previous = (errors[BROADCAST], eps)
-        return (held,) * len(self.neighbours)
+            held = tuple(links[l] for l in self.neighbours)
+        else:
+            copy = LinkReport(self._sent_before, self._held.bound(self._held_error, eps))
+            self._held.after_decision(x.gamma_tilde, eps)      # the one broadcast link
+            held = (copy,) * len(self.neighbours)
+        return EstimateReport(*worst, threshold=eps, links=held)
 
     @property
     def link_ids(self) -> tuple[int, ...]:

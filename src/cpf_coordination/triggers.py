@@ -49,7 +49,8 @@ class TriggerPolicy(abc.ABC):
 
 @dataclass(frozen=True)
 class FixedThreshold(TriggerPolicy):
-    """The paper's index S = c gamma_tilde^2 + c_dot gamma_tilde_dot^2 (SPEC D3), eps = 1/sqrt(c)."""
+    """The paper's index S = c gamma_tilde^2 + c_dot gamma_tilde_dot^2 (SPEC D3);
+    eps = 1/sqrt(c)."""
 
     c: float
     c_dot: float = 0.0

@@ -2,28 +2,7 @@
 
 Everything here is a pure function of a `RunSeries` (plus the scenario's graph, offsets and
 windows), so an in-process run and a replayed recording are summarised by the same code.
-
-Conventions (SPEC section 6):
-
-* **PF error** at step k: ``sum_i pf_error[k, i]`` = sum_i |p_i - p_di(gamma_i)| (metres).
-* **Coordination error** at step k: ``sum_{(i,j) in E} |(gamma_i - off_i) - (gamma_j - off_j)|``,
-  i.e. |gamma_i - gamma_j - dgamma_ij| with dgamma_ij = off_i - off_j (gamma units). Edges are
-  0-based vehicle indices, each undirected edge listed once.
-* **Windows are half-open, [t0, t1)**, for samples and packets alike: a sample or a packet at
-  time t belongs to the window iff t0 <= t < t1. A packet sent exactly at t1 therefore belongs
-  to the *next* window, so adjacent windows ([100,150), [150,250)) partition time without
-  counting anything twice. Comparisons carry a tolerance of 1e-6 * dt so that a time stamp
-  that is k*dt up to rounding (150.00000000000003) is treated as exactly on the boundary.
-  A packet's time is its send stamp (`packets["t"]`).
-* **estimate_bound_violations** counts (step, vehicle) pairs with
-  ``estimate_error > estimate_bound + 1e-9`` (`bound_violations`): a step at
-  which two vehicles violate the bound counts twice. Zero means the invariant (10) held.
-* Transmission counts (`tx`, `tx_total`, window `tx`) count DATA packets of the packets table;
-  with per-link unicast (delayed protocol) one trigger event to two neighbours is two packets.
-  `broadcast_fraction` = tx_total / (n_vehicles * n_steps), the share of what sending a packet
-  at every step would cost.
-* Values that cannot be computed (a window without samples, a non-finite statistic) are
-  ``None`` (JSON null), never NaN, so `summary.json` is strict JSON.
+Conventions (windows, counts, tolerances): docs/results.md.
 """
 from __future__ import annotations
 
@@ -36,7 +15,11 @@ import numpy as np
 
 from cpf_coordination.packets import Kind
 from cpf_sim.divergence import DivergenceLimits, coordination_errors, first_divergence
-from cpf_sim.invariants import bound_violations, neighbour_errors, neighbour_violations
+from cpf_sim.invariants import (
+    neighbour_errors,
+    neighbour_violations,
+    own_violations,
+)
 from cpf_sim.series import PACKET_DTYPE, RunSeries
 
 DATA, ECHO = int(Kind.DATA), int(Kind.ECHO)   # the packets table stores kinds as integers
@@ -134,7 +117,7 @@ def summarize(series: RunSeries, *, scenario: str, mode: str, seed: int, t_final
     echo = _packets(series, ECHO)
     wall_s = float(wall_s)
     tx_total = int(len(data))
-    synced, after_loss = neighbour_violations(series)
+    own, theirs = own_violations(series), neighbour_violations(series)
     held = neighbour_errors(series)
     count = _counter(bounded)
     return {
@@ -150,14 +133,13 @@ def summarize(series: RunSeries, *, scenario: str, mode: str, seed: int, t_final
         "lost_total": int(series.lost),
         "trigger_policy": str(policy),
         "bound_applies": bool(bounded),
-        "estimate_bound_violations": count(bound_violations(series)),
+        **{f"estimate_bound_violations{kind}": count(v) for kind, v in own.items()},
         "neighbour_estimate_error_max": _max(held),
-        "neighbour_bound_violations": count(synced),
-        "neighbour_bound_violations_after_loss": count(after_loss),
+        **{f"neighbour_bound_violations{kind}": count(v) for kind, v in theirs.items()},
         **_divergence(series, edges, offsets, limits),
         "broadcast_fraction": (tx_total / (n * k_steps)) if n * k_steps else None,
         "steps": int(k_steps),
-        "vehicles": _vehicle_summaries(series, data, echo, held, (synced, after_loss), count),
+        "vehicles": _vehicle_summaries(series, data, echo, held, theirs, count),
         "windows": _window_summaries(series, data, edges, offsets, windows),
     }
 
@@ -182,10 +164,9 @@ def _divergence(series: RunSeries, edges, offsets, limits: DivergenceLimits | No
 
 
 def _vehicle_summaries(series: RunSeries, data: np.ndarray, echo: np.ndarray, held,
-                       violations, count) -> dict:
+                       violations: dict, count) -> dict:
     k_steps = len(series.t)
     subject = series.pairs[:, 1]
-    synced, after_loss = violations
     out: dict[str, dict] = {}
     for i, name in enumerate(series.names):
         of_me = subject == i                     # the copies the neighbours hold of vehicle i
@@ -197,8 +178,8 @@ def _vehicle_summaries(series: RunSeries, data: np.ndarray, echo: np.ndarray, he
             "pf_error_final": _f(series.data["pf_error"][-1, i]) if k_steps else None,
             "gamma_final": _f(series.data["gamma"][-1, i]) if k_steps else None,
             "neighbour_estimate_error_max": _max(held[:, of_me]),
-            "neighbour_bound_violations": count(synced[:, of_me]),
-            "neighbour_bound_violations_after_loss": count(after_loss[:, of_me]),
+            **{f"neighbour_bound_violations{kind}": count(v[:, of_me])
+               for kind, v in violations.items()},
         }
     return out
 

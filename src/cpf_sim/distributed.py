@@ -7,6 +7,7 @@ SIGTERM, then SIGKILL. The recorder is stopped last so that it finishes a readab
 """
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -21,11 +22,15 @@ from .scenario import Scenario
 
 
 class RunFailed(RuntimeError):
+    """A distributed run that did not complete; the message names the cause."""
+
     pass
 
 
 @dataclass
 class NodeProcess:
+    """One node process of a run, with its log file."""
+
     name: str
     popen: subprocess.Popen
     log: Path
@@ -85,7 +90,7 @@ def node_args(module: str, scenario_file: Path, base_dir: Path, *extra: str) -> 
 
 def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str = "lockstep",
                     rate: float = 1.0, timeout: float = 10.0, log=sys.stderr,
-                    record: bool = True) -> Path | None:
+                    record: bool = True, stop_on_divergence: bool = False) -> Path | None:
     """Run the scenario as separate ROS 2 processes; returns the recording's directory.
 
     `out/scenario.yaml` must hold the resolved scenario (run.py writes it). Raises RunFailed
@@ -117,7 +122,8 @@ def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str =
                                          *recorder_flag), env, log_dir)
         clock = launch.start("clock", node_args(
             "cpf_sim.ros.clock", scenario_file, base_dir, "-p", f"mode:={mode}",
-            "-p", f"rate:={float(rate)}", "-p", f"timeout:={float(timeout)}", *recorder_flag),
+            "-p", f"rate:={float(rate)}", "-p", f"timeout:={float(timeout)}",
+            "-p", f"stop_on_divergence:={str(stop_on_divergence).lower()}", *recorder_flag),
             env, log_dir, stdout=subprocess.PIPE)
         _follow_clock(clock, launch, progress)
         code = clock.popen.wait()
@@ -158,8 +164,10 @@ def _follow_clock(clock: NodeProcess, launch: Launch, progress) -> None:
     watcher.start()
     for line in clock.popen.stdout:
         parts = line.split()
-        if len(parts) == 4 and parts[0] == "progress" and progress:
-            progress(int(parts[1]), float(parts[2]), int(parts[3]))
+        if len(parts) == 5 and parts[0] == "progress" and progress:
+            diverged_at = float(parts[4])
+            progress(int(parts[1]), float(parts[2]), int(parts[3]),
+                     None if math.isnan(diverged_at) else diverged_at)
     clock.popen.wait()
     watcher.join(timeout=1)
     if failed:

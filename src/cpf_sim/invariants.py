@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from cpf_coordination.bounds import EQ21_HOLDS, EQ21_LOSS, EQ21_POST_RESET
 from cpf_sim.series import RunSeries
 
-__all__ = ["BOUND_TOLERANCE", "bound_violations", "neighbour_errors", "neighbour_violations"]
+__all__ = ["BOUND_TOLERANCE", "bound_violations", "own_violations", "neighbour_errors",
+           "neighbour_violations"]
 
 BOUND_TOLERANCE = 1e-9      # an error may exceed its bound by this (rounding)
 
@@ -24,6 +26,18 @@ def bound_violations(series: RunSeries) -> np.ndarray:
         return err > bound + BOUND_TOLERANCE
 
 
+def split_by_assumption(over: np.ndarray, code: np.ndarray) -> dict[str, np.ndarray]:
+    """Violations where eq. (21)'s assumptions held, and those after a post-reset failure or a
+    loss (counted apart: the bound does not promise anything there)."""
+    return {"": over & (code == EQ21_HOLDS), "_post_reset": over & (code == EQ21_POST_RESET),
+            "_after_loss": over & (code == EQ21_LOSS)}
+
+
+def own_violations(series: RunSeries) -> dict[str, np.ndarray]:
+    """(K, n) bool per kind ("", "_post_reset", "_after_loss") for the own estimators."""
+    return split_by_assumption(bound_violations(series), series.data["estimate_assumption"])
+
+
 def neighbour_errors(series: RunSeries) -> np.ndarray:
     """(K, P) |gamma_hat - gamma_subject| of the copy each holder holds of each subject
     (`series.pairs` gives (holder, subject) per column)."""
@@ -31,11 +45,12 @@ def neighbour_errors(series: RunSeries) -> np.ndarray:
     return np.abs(series.data["held"] - series.data["gamma"][:, subject])
 
 
-def neighbour_violations(series: RunSeries) -> tuple[np.ndarray, np.ndarray]:
-    """(K, P) bool twice: copies over their bound that hold the packet the protocol says they
-    should (`synchronized`), and those that missed one (`after_loss`)."""
+def neighbour_violations(series: RunSeries) -> dict[str, np.ndarray]:
+    """(K, P) bool per kind for the copies the neighbours hold: a copy that misses the packet
+    the protocol says it should hold (lost, or its echo lost) counts as after a loss."""
     err = neighbour_errors(series)
     with np.errstate(invalid="ignore"):
         over = err > series.data["link_bound"] + BOUND_TOLERANCE
-    synchronized = series.data["held_sequence"] == series.data["link_sequence"]
-    return over & synchronized, over & ~synchronized
+    code = np.where(series.data["held_sequence"] == series.data["link_sequence"],
+                    series.data["link_assumption"], EQ21_LOSS)
+    return split_by_assumption(over, code)

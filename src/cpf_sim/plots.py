@@ -1,25 +1,7 @@
-"""The paper's figures of a run (Figs. 2 and 3 of Aguiar & Pascoal, CDC 2007), as PNG files.
-
-`write_figures` writes, into a run folder:
-
-* ``fig_trajectories.png`` (Fig. 2): every vehicle's trajectory (solid) and the desired point it
-  chased (dashed, ``series.desired``), a start marker, and the vehicles at a few common instants
-  (one marker shape per instant) joined along the communication graph's edges, so the formation
-  is visible (in the paper's scenario the vehicles line up along a horizontal radial line). The
-  plot is 3-D with equal scale on all axes, except that the vertical extent is drawn at least
-  ``MIN_Z_ASPECT`` of the horizontal one (a nearly flat scene would be unreadable). When every z
-  (trajectories and paths) is the same, the scene is planar and a 2-D plot with equal axes is
-  drawn instead.
-* ``fig_errors.png`` (Fig. 3): three panels sharing the time axis: the overall PF error
-  sum_i |p_i - p_di|, the coordination error sum_E |gamma_i - gamma_j - dgamma_ij| and the
-  communication signal sigma_i of every vehicle (one row each, toggling at each transmission).
-* ``fig_transmissions.png``: a raster of the send instants per vehicle (DATA: tall coloured
-  ticks, ECHO: short black ticks) and the cumulative packet count per vehicle.
-
-Only the Agg backend is used (no screen needed). Long series are decimated for drawing
-(min/max envelope for error curves, so peaks survive; change points for step signals, which is
-exact), so an 8000-step, 3-vehicle run plots in well under a second per figure. Pixel sizes are
-fixed (`FIG_SIZES` at `DPI`; no tight bounding box), so tests can check them.
+"""The paper's figures of a run (Figs. 2 and 3 of Aguiar & Pascoal, CDC 2007), as PNG files:
+`fig_trajectories.png`, `fig_errors.png` and `fig_transmissions.png`, written by
+`write_figures` from a `RunSeries` with the Agg backend (no screen). What each shows, and how
+long series are decimated: docs/results.md, "The figures".
 """
 from __future__ import annotations
 
@@ -36,13 +18,20 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-from cpf_sim.analysis import DATA, ECHO, communication_signal, coordination_error, pf_error_total  # noqa: E402
+from cpf_sim.analysis import (  # noqa: E402
+    DATA,
+    ECHO,
+    communication_signal,
+    coordination_error,
+    pf_error_total,
+)
+from cpf_sim.invariants import neighbour_errors  # noqa: E402
 from cpf_sim.series import RunSeries  # noqa: E402
 
 DPI = 100
 FIG_SIZES = {                     # inches at DPI -> pixels
     "fig_trajectories.png": (10.0, 7.5),
-    "fig_errors.png": (11.0, 8.5),
+    "fig_errors.png": (11.0, 10.5),
     "fig_transmissions.png": (11.0, 7.0),
 }
 N_INSTANTS = 5                    # formation snapshots in the trajectory plot
@@ -260,9 +249,9 @@ def _fig_errors(series: RunSeries, edges, offsets, windows, title: str) -> Figur
     ce = coordination_error(series, edges, offsets)
     sigma = communication_signal(series)
 
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=FIG_SIZES["fig_errors.png"], dpi=DPI,
-                             gridspec_kw={"height_ratios": [1.0, 1.0, 0.35 + 0.25 * n]})
-    ax_pf, ax_ce, ax_s = axes
+    fig, axes = plt.subplots(4, 1, sharex=True, figsize=FIG_SIZES["fig_errors.png"], dpi=DPI,
+                             gridspec_kw={"height_ratios": [1.0, 1.0, 0.8, 0.35 + 0.25 * n]})
+    ax_pf, ax_ce, ax_held, ax_s = axes
     ax_pf.plot(*_envelope(t, pf), color="k", lw=1.1)
     ax_pf.set_ylabel("PF error (m)")
     ax_pf.text(0.99, 0.95, r"$\sum_i \|p_i - p_{d,i}\|$", transform=ax_pf.transAxes,
@@ -271,7 +260,8 @@ def _fig_errors(series: RunSeries, edges, offsets, windows, title: str) -> Figur
     ax_ce.set_ylabel("coordination error")
     ax_ce.text(0.99, 0.95, _coord_label(list(edges), offsets), transform=ax_ce.transAxes,
                ha="right", va="top", fontsize=11, bbox=_LABEL_BOX)
-    for ax, y in ((ax_pf, pf), (ax_ce, ce)):     # headroom so the formula box hides no data
+    held = _held_error_panel(ax_held, t, series)
+    for ax, y in ((ax_pf, pf), (ax_ce, ce), (ax_held, held)):   # headroom for the label box
         finite = y[np.isfinite(y)]
         top = float(finite.max()) if finite.size else 0.0
         ax.set_ylim(0, 1.22 * top if top > 0 else 1.0)
@@ -290,10 +280,24 @@ def _fig_errors(series: RunSeries, edges, offsets, windows, title: str) -> Figur
         ax_s.set_xlim(t[0], t[-1])
 
     _shade_windows(axes, windows, label_ax=ax_pf)
-    head = "Path-following error, coordination error and communication signal σ"
+    head = "PF error, coordination error, what the neighbours hold, and the signal σ"
     fig.suptitle(f"{title}: {head}" if title else head)
     fig.subplots_adjust(left=0.1, right=0.98, bottom=0.07, top=0.92, hspace=0.12)
     return fig
+
+
+def _held_error_panel(ax, t: np.ndarray, series: RunSeries) -> np.ndarray:
+    """max over neighbour pairs of |gamma_hat - gamma| held, and the largest threshold eps(t)."""
+    err = neighbour_errors(series)
+    held = err.max(axis=1) if err.shape[1] else np.zeros(len(t))
+    ax.plot(*_envelope(t, held), color="k", lw=1.1, label="held by a neighbour (max)")
+    eps = np.asarray(series.data["threshold"], dtype=float)
+    if eps.size and np.isfinite(eps).any():       # periodic, every_step: no threshold
+        eps = np.where(np.isfinite(eps), eps, 0.0).max(axis=1)
+        ax.plot(*_envelope(t, eps), color="tab:red", ls="--", lw=1.0, label="threshold ε(t)")
+    ax.set_ylabel(r"$|\hat\gamma_j - \gamma_j|$")
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.85)
+    return held
 
 
 def _fig_transmissions(series: RunSeries, windows, title: str) -> Figure:

@@ -18,8 +18,9 @@ import yaml
 
 from cpf_coordination.config import ConfigError
 
+from .argtypes import positive_float
+from .rundir import write_run_folder
 from .scenario import DEFAULT_SCENARIO, Scenario, load_scenario
-from .tools import positive_float
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -72,23 +73,6 @@ def default_out(scenario: Scenario) -> Path:
     return Path("runs") / f"{scenario.name}-{stamp}"
 
 
-def write_run_folder(out: Path, scenario: Scenario, series, mode: str, wall: float) -> dict:
-    """summary.json, series.npz and the figures, all from the series."""
-    from .analysis import summarize, write_summary
-    from .plots import write_figures
-
-    summary = summarize(series, scenario=scenario.name, mode=mode, seed=scenario.seed,
-                        t_final=scenario.t_final, edges=list(scenario.graph.edges),
-                        offsets=scenario.offsets, windows=scenario.windows, wall_s=wall,
-                        policy=scenario.trigger_policy.name,
-                        bounded=scenario.trigger_policy.bounded, limits=scenario.divergence)
-    write_summary(out / "summary.json", summary)
-    series.save(out / "series.npz")
-    write_figures(series, out, edges=list(scenario.graph.edges), offsets=scenario.offsets,
-                  title=scenario.name, windows=scenario.windows)
-    return summary
-
-
 def main(argv=None) -> int:
     args = parse_args(argv)
     try:
@@ -110,15 +94,12 @@ def main(argv=None) -> int:
     started = time.perf_counter()
     if args.mode == "inprocess":
         from .runner import run_inprocess
-        progress = ProgressLine(scenario)
-        series, wall = run_inprocess(scenario, progress,
+        series, wall = run_inprocess(scenario, ProgressLine(scenario),
                                      stop_on_divergence=args.stop_on_divergence)
-        if len(series.t) < scenario.n_steps:
-            progress.stream.write("\n")
         summary = write_run_folder(out, scenario, series, args.mode, wall)
     else:
-        from .bag import analyze_recording
         from .distributed import RunFailed, run_distributed
+        from .recording.rebuild import analyze_recording
         try:
             recording = run_distributed(scenario, out, ProgressLine(scenario), mode=args.clock,
                                         rate=args.rate,
@@ -135,6 +116,8 @@ def main(argv=None) -> int:
             return 130
         # the summary and figures come from the recording, exactly as `cpf bag plot` does
         summary = analyze_recording(recording, out)
+    if summary["steps"] < scenario.n_steps:
+        print(file=sys.stderr)                   # the progress line stopped short of the end
     return report_end(summary, out, time.perf_counter() - started, args.stop_on_divergence)
 
 

@@ -3,8 +3,8 @@ loss, the delayed protocol's tau_bar). Every error names the file, key, value an
 expected (`ConfigError`)."""
 from __future__ import annotations
 
-from cpf_coordination.delay_protocol import DelayProtocol
 from cpf_coordination.config import Section
+from cpf_coordination.delay_protocol import DelayProtocol
 from cpf_coordination.graph import Graph
 from cpf_coordination.links import (
     ConstantDelay,

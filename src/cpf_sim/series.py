@@ -1,8 +1,8 @@
 """The time series of a run, the common input of analysis and plots.
 
-Both the in-process runner (directly) and a recording (through `cpf_sim.bag`) produce a
-`RunSeries`, so a run and a replay are analysed by the same code. Arrays are allocated once
-(the number of steps is known before the run starts) and filled step by step.
+Both the in-process runner (directly) and a recording (through `cpf_sim.recording.rebuild`)
+produce a `RunSeries`, so a run and a replay are analysed by the same code. Arrays are
+allocated once (the number of steps is known before the run starts) and filled step by step.
 """
 from __future__ import annotations
 
@@ -20,8 +20,9 @@ SCALAR_FIELDS = ("gamma", "gamma_dot", "v_tilde", "omega_bar", "pf_error", "trac
 # per directed pair (holder, subject) of neighbours: what the holder holds of the subject
 # (from the holder's status) and what the protocol says it should hold (the subject's)
 PAIR_FIELDS = {"held": np.nan, "link_bound": np.nan}
-PAIR_COUNTERS = ("held_sequence", "link_sequence")
-COUNTER_FIELDS = ("tx", "echoes", "rx", "rx_rejected")   # cumulative counters, int
+PAIR_COUNTERS = ("held_sequence", "link_sequence", "link_assumption")
+COUNTER_FIELDS = ("tx", "echoes", "rx", "rx_rejected",   # cumulative counters, int
+                  "estimate_assumption")                  # and the EQ21_* code
 VECTOR_FIELDS = {"position": 3, "desired": 3}
 
 PACKET_DTYPE = np.dtype([("step", "i8"), ("t", "f8"), ("sender", "i8"), ("receiver", "i8"),
@@ -100,6 +101,7 @@ class SeriesBuilder:
             d["held_sequence"][k, held] = s.estimate_sequences[m]
             d["link_bound"][k, link] = s.link_bounds[m]
             d["link_sequence"][k, link] = s.link_sequences[m]
+            d["link_assumption"][k, link] = s.link_assumptions[m]
         self.filled[k, i] = True
 
     def add_packet(self, step: int, p: Packet) -> None:

@@ -1,21 +1,7 @@
 """One vehicle's step: communication logic, coordination law, PF controller and integration.
 
 Both the in-process runner and the vehicle node call `VehicleRuntime.step`, so they compute the
-same numbers. Order of operations at step k (t_k = k dt), the one documented order:
-
- 1. apply the packets delivered for step k, in (sender, kind, sequence) order -> echoes;
- 2. apply the estimator switches due at t_k and the echo timeouts (delayed links), so that
-    the law at t_k sees exactly the copies the protocol defines at t_k;
- 3. if a rate override starts at this step, reset the gamma-rate state (`hold_gamma_rate`);
- 4. coordination law from the neighbours' estimates at t_k -> v_tilde (held over the step);
- 5. trigger: S_i >= 1 -> DATA packets carrying the state at t_k and the commanded components
-    the vehicle uses over [t_k, t_k+1];
- 6. record the status at t_k (after the trigger decision);
- 7. integrate the closed loop with RK4 from t_k to t_(k+1) (PF law evaluated in the stages,
-    v_tilde and the noise sample held), then project the state onto its manifold.
-
-The packets returned (echoes first, then DATA) are "sent at step k"; the medium delivers them
-at a later step (`cpf_coordination.links`).
+same numbers. The order of one step, and why: docs/coordination.md, "The order of one step".
 """
 from __future__ import annotations
 
@@ -45,11 +31,15 @@ class RateOverride:
 
 @dataclass(frozen=True)
 class Gains:
+    """Coordination gains of one vehicle."""
+
     k: float         # k_i of (18) / (25)
     k2: float = 0.0  # k2_i of (25)
 
 
 class VehicleRuntime:
+    """One vehicle: its state and logic, advanced by `step` in the order documented above."""
+
     def __init__(self, index: int, agent: Agent, logic: CommunicationLogic, gains: Gains,
                  offsets: np.ndarray, dt: float, overrides: tuple[RateOverride, ...] = (),
                  noise_seed: tuple[int, ...] = (0,)):
@@ -116,9 +106,11 @@ class VehicleRuntime:
             tracking_error=out.tracking_error, lyapunov=out.lyapunov,
             trigger_index=report.trigger_index, estimate_error=report.error,
             estimate_bound=report.bound, threshold=report.threshold,
+            estimate_assumption=report.assumption,
             neighbours=logic.neighbours, estimates=tuple(hat),
             estimate_sequences=tuple(logic.held_sequence(j) for j in logic.neighbours),
             link_bounds=tuple(r.bound for r in report.links),
             link_sequences=tuple(r.sequence for r in report.links),
+            link_assumptions=tuple(r.assumption for r in report.links),
             tx=logic.tx, echoes=logic.echoes, rx=logic.rx, rx_rejected=logic.rx_rejected,
             saturated=out.saturated)

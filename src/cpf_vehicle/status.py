@@ -1,9 +1,15 @@
-"""What one vehicle reports after each step (the VehicleStatus message mirrors it)."""
+"""What one vehicle reports after each step (the VehicleStatus message mirrors it).
+
+The estimate error and its bound are the paper's (10) (or the delayed (21)); analysis checks
+one against the other (docs/maths.md §(10), §(20)–(21)).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+
+__all__ = ["VehicleStatus"]
 
 
 @dataclass(frozen=True)
@@ -32,18 +38,16 @@ class VehicleStatus:
     estimate_error: float         # max over internal estimators of |gamma_hat_i - gamma_i|
     estimate_bound: float         # the bound it must respect (eps(t), or the eq. (21) bound)
     threshold: float              # eps_i(t_k) of the trigger policy (inf: the policy has none)
+    estimate_assumption: int      # cpf_coordination.bounds.EQ21_*: do the bound's assumptions hold
     neighbours: tuple[int, ...]   # ids j in N_i
     estimates: tuple[float, ...]  # gamma_hat_j held for each neighbour, same order
     estimate_sequences: tuple[int, ...]   # the packet of j each estimate comes from
     link_bounds: tuple[float, ...]        # per neighbour j: the bound on j's copy of gamma_i
     link_sequences: tuple[int, ...]       # per neighbour j: the packet j's copy comes from
                                           # if nothing was lost
+    link_assumptions: tuple[int, ...]     # per neighbour j: EQ21_* of that bound
     tx: int
     echoes: int
     rx: int
     rx_rejected: int
     saturated: bool
-
-    @property
-    def bound_violated(self) -> bool:
-        return self.estimate_error > self.estimate_bound + 1e-9

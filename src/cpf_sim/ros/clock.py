@@ -9,6 +9,7 @@ names its culprit: docs/architecture.md, "The lockstep protocol".
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -49,6 +50,7 @@ class ClockNode(Node):
         self.ready: set[str] = set()
         self.acks: dict[int, dict[str, Ack]] = {}
         self.step, self.sent_total = -1, 0
+        self.diverged: Ack | None = None           # the relay's first Ack that says so
         self.result: RunControl | None = None
         self.started = self.last_progress = self.printed = time.monotonic()
         self.wall_start = 0.0
@@ -73,6 +75,7 @@ class ClockNode(Node):
         if not self.rate > 0:
             raise ConfigError(None, "rate", self.rate, "a real-time factor > 0")
         self.timeout = float(self.declare_parameter("timeout", 10.0).value)
+        self.stop_on_divergence = bool(self.declare_parameter("stop_on_divergence", False).value)
         self.startup_timeout = float(self.declare_parameter("startup_timeout", 60.0).value)
 
     # -- the barrier -------------------------------------------------------------------------
@@ -89,10 +92,18 @@ class ClockNode(Node):
         if len(acks) == len(self.stepping):
             del self.acks[self.step]
             self.sent_total += sum(a.sent for a in acks.values())
+            relay = acks.get(topics.RELAY)
+            if relay is not None and not math.isnan(relay.diverged_at):
+                self.diverged = relay
             if self.step == self.last_step:
+                self.report_progress(self.step, force=True)
                 self.finish(RunControl.DONE, f"completed {self.last_step + 1} steps")
                 return
-            relay = acks.get(topics.RELAY)
+            if self.diverged is not None and self.stop_on_divergence:
+                self.report_progress(self.step, force=True)
+                self.finish(RunControl.STOPPED, f"diverged at t = {self.diverged.diverged_at:g}"
+                            f" s ({self.diverged.divergence_cause})")
+                return
             if relay is not None:
                 counts = dict(zip(relay.vehicles, relay.deliveries, strict=True))
                 inbox = [counts.get(v, 0) for v in self.vehicles]
@@ -120,11 +131,14 @@ class ClockNode(Node):
         self.step_pub.publish(Step(step=k, t=t, vehicles=self.vehicles, inbox_counts=inbox))
         self.report_progress(k)
 
-    def report_progress(self, k: int, every: float = 0.5):
+    def report_progress(self, k: int, every: float = 0.5, force: bool = False):
+        """`progress STEP WALL_S DATA_PACKETS DIVERGED_AT` on stdout, for the launcher."""
         now = time.monotonic()
-        if k == 0 or k == self.last_step or now - self.printed >= every:
+        if force or k == 0 or now - self.printed >= every:
             self.printed = now
-            print(f"progress {k} {now - self.wall_start:.6f} {self.sent_total}", flush=True)
+            at = self.diverged.diverged_at if self.diverged is not None else math.nan
+            print(f"progress {k} {now - self.wall_start:.6f} {self.sent_total} {at!r}",
+                  flush=True)
 
     # -- ending ------------------------------------------------------------------------------
     def watchdog(self):

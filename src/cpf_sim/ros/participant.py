@@ -62,7 +62,8 @@ class ReadinessGate:
 
 
 class RunEnd:
-    """Follows /cpf/control (latched): `exit_status()` is 0 once the run is DONE or ABORTED."""
+    """Follows /cpf/control (latched): `exit_status()` is 0 once the run is over (DONE,
+    ABORTED or STOPPED)."""
 
     def __init__(self, node: Node):
         self.over = False
@@ -70,7 +71,7 @@ class RunEnd:
                                  topics.latched_qos())
 
     def on_control(self, msg: RunControl) -> None:
-        self.over = self.over or msg.state in (RunControl.DONE, RunControl.ABORTED)
+        self.over = self.over or msg.state != RunControl.RUNNING
 
     def exit_status(self) -> int | None:
         return 0 if self.over else None

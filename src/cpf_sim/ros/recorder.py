@@ -20,7 +20,8 @@ from rclpy.serialization import deserialize_message
 from cpf_coordination.config import ConfigError
 from cpf_msgs_py import topics
 from cpf_msgs_py.yaml_dump import MessageTypeError, get_message_class
-from cpf_sim.bag import BagWriter, offered_qos_yaml
+from cpf_sim.recording.qos import offered_qos_yaml
+from cpf_sim.recording.writer import BagWriter
 from cpf_sim.scenario import load_run_scenario
 
 from .participant import ReadinessGate, Requirement
@@ -138,9 +139,9 @@ class RecorderNode(Node):
         def on_control(data, info):
             plain(data, info)
             msg = deserialize_message(data, RunControl)
-            if msg.state in (RunControl.DONE, RunControl.ABORTED) and self.final is None:
+            if msg.state != RunControl.RUNNING and self.final is None:
                 self.final, self.final_at = msg, time.monotonic()
-                state = "DONE" if msg.state == RunControl.DONE else "ABORTED"
+                state = self.end_name(msg)
                 self.get_logger().info(f"run {state} at step {msg.last_step}"
                                        + (f": {msg.reason}" if msg.reason else "")
                                        + "; draining")
@@ -197,7 +198,7 @@ class RecorderNode(Node):
         missing = self._missing_statuses()
         quiet = now - self._last_change >= self.quiet_s
         if quiet and not missing:
-            self._finish(0, "done" if self.final.state == RunControl.DONE else "aborted")
+            self._finish(0, self.end_name(self.final).lower())
         elif now - self.final_at > self.finish_timeout_s:
             if missing:
                 self.get_logger().error(
@@ -207,10 +208,15 @@ class RecorderNode(Node):
             else:
                 self.get_logger().warning(f"closing the recording {self.finish_timeout_s:g} s "
                                           "after the run ended although messages still arrive")
-                self._finish(0, "done" if self.final.state == RunControl.DONE else "aborted")
+                self._finish(0, self.end_name(self.final).lower())
+
+    @staticmethod
+    def end_name(msg: RunControl) -> str:
+        return {RunControl.DONE: "DONE", RunControl.ABORTED: "ABORTED",
+                RunControl.STOPPED: "STOPPED"}.get(msg.state, str(msg.state))
 
     def _missing_statuses(self) -> list[str]:
-        if self.final is None or self.final.state != RunControl.DONE:
+        if self.final is None or self.final.state not in (RunControl.DONE, RunControl.STOPPED):
             return []
         last = self.final.last_step
         if self.scenario is not None:

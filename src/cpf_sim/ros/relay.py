@@ -1,27 +1,28 @@
 """The relay node: the communication medium of a run (topology, delays, loss, all seeded).
 
 It only moves data: scheduling is `cpf_coordination.links.Relay`, the very object the
-in-process runner uses. A vehicle's VehicleStatus k is its acknowledgement of step k: it comes
-after its packets of step k, and its cumulative tx + echoes say how many there are. Once the
-relay holds every status k and the packets they announce, it schedules them, publishes the
-Deliveries due at step k+1 (the senders' messages, unchanged), then Ack{k} to the clock. While
-a step waits for over a second, RelayStats.waiting_for names the vehicles it waits for.
+in-process runner uses. A vehicle's status k acknowledges step k and announces its packets;
+with all of them in, the relay publishes the Deliveries due at k+1 (the senders' messages,
+unchanged) and Ack{k} (docs/architecture.md, "One step, through both runners").
 
     python -m cpf_sim.ros.relay --ros-args -p scenario_file:=run/scenario.yaml
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections import Counter, defaultdict
 
+import numpy as np
 from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RelayStats, VehicleStatus
 from rclpy.node import Node
 
 from cpf_coordination.config import ConfigError
-from cpf_coordination.packets import Packet
+from cpf_coordination.packets import Kind, Packet
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import packet_from, time_msg
+from cpf_sim.divergence import DivergenceMonitor
 from cpf_sim.scenario import load_run_scenario
 
 from .participant import ReadinessGate, Requirement, RunEnd
@@ -45,6 +46,10 @@ class RelayNode(Node):
         self.counts: Counter[tuple[int, str]] = Counter()          # (step, vehicle) -> packets
         self.messages: dict[Packet, CoordinationPacket] = {}        # in flight: what was sent
         self.pending: Counter[Packet] = Counter()                    # deliveries still due
+        # every vehicle's gamma and PF error of the step being closed, for the monitor
+        self.monitor = DivergenceMonitor(scenario.divergence, scenario.graph.edges,
+                                         scenario.offsets)
+        self.errors: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.malformed = 0
         self.closed_at = None          # wall time the last step closed (None: not started)
         self.last_stats = None
@@ -94,6 +99,10 @@ class RelayNode(Node):
         total = msg.tx + msg.echoes
         self.acks[msg.step][vehicle] = total - self.sent_so_far[vehicle]
         self.sent_so_far[vehicle] = total
+        n = len(self.names)
+        gamma, pf = self.errors.setdefault(msg.step, (np.empty(n), np.empty(n)))
+        i = self.names.index(vehicle)
+        gamma[i], pf[i] = msg.gamma, msg.pf_error
         self.try_close()
 
     def step_complete(self, k: int) -> bool:
@@ -113,9 +122,13 @@ class RelayNode(Node):
             deliveries = [self.deliver(k + 1, name, packets) for name, packets in
                           zip(self.names, self.due_per_vehicle(k + 1), strict=True)]
             self.publish_stats(k)
-            self.ack_pub.publish(Ack(step=k, participant=topics.RELAY,
-                                     sent=sum(self.acks[k].values()), vehicles=self.names,
-                                     deliveries=deliveries))
+            self.monitor.observe(k * self.dt, *self.errors.pop(k))
+            at = self.monitor.diverged_at
+            self.ack_pub.publish(Ack(
+                step=k, participant=topics.RELAY,
+                sent=sum(p.kind is Kind.DATA for p in sent), vehicles=self.names,
+                deliveries=deliveries, diverged_at=math.nan if at is None else at,
+                divergence_cause=self.monitor.cause))
             self.closed_at = time.monotonic()
             del self.acks[k]
             for n in self.names:

@@ -21,11 +21,16 @@ float64 trigger_index     # communication index S_i, max over internal estimator
 float64 estimate_error    # max over internal estimators of |gamma_hat_i - gamma_i|
 float64 estimate_bound    # the bound estimate_error must respect (eps_i(t) or eq. (21))
 float64 threshold         # eps_i(t) of the trigger policy (inf: a policy without a bound)
+uint8 EQ21_HOLDS=0        # assumption codes: the bound's assumptions hold;
+uint8 EQ21_POST_RESET=1   # a switch installed an estimate over its threshold (eq. (21) void);
+uint8 EQ21_LOSS=2         # a packet or its echo was lost
+uint8 estimate_assumption # code of the estimator estimate_error is reported for
 int32[] neighbours        # neighbour indices j in N_i
 float64[] estimates       # estimates gamma_hat_j held for each neighbour, same order
 uint64[] estimate_sequences  # the packet of neighbour j each estimate comes from, same order
-float64[] link_bounds     # per neighbour j: the bound on j's copy of gamma_i at this step
-uint64[] link_sequences   # per neighbour j: the packet j's copy comes from if none was lost
+float64[] link_bounds     # per neighbour j: the bound on the copy j holds of gamma_i now
+uint64[] link_sequences   # per neighbour j: the packet that copy comes from if none was lost
+uint8[] link_assumptions  # per neighbour j: the assumption code of that bound
 uint64 tx                 # DATA packets sent
 uint64 echoes             # ECHO packets sent
 uint64 rx                 # packets received and applied
