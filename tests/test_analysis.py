@@ -7,7 +7,7 @@ import struct
 import numpy as np
 import pytest
 
-from cpf_sim import analysis
+from cpf_sim import invariants
 from cpf_sim.analysis import (
     communication_signal,
     coordination_error,
@@ -18,9 +18,15 @@ from cpf_sim.analysis import (
 from cpf_sim.series import COUNTER_FIELDS, PACKET_DTYPE, SCALAR_FIELDS, RunSeries
 
 SPEC_TOP = ["scenario", "mode", "seed", "t_final", "dt", "wall_s", "rtf", "tx_total",
-            "echo_total", "lost_total", "estimate_bound_violations", "broadcast_fraction",
-            "steps", "vehicles", "windows"]
-SPEC_VEHICLE = ["tx", "rx", "rx_rejected", "echoes", "pf_error_final", "gamma_final"]
+            "echo_total", "lost_total", "trigger_policy", "bound_applies",
+            "estimate_bound_violations", "estimate_bound_violations_post_reset",
+            "estimate_bound_violations_after_loss", "neighbour_estimate_error_max",
+            "neighbour_bound_violations", "neighbour_bound_violations_post_reset",
+            "neighbour_bound_violations_after_loss", "diverged", "diverged_at",
+            "divergence_cause", "broadcast_fraction", "steps", "vehicles", "windows"]
+SPEC_VEHICLE = ["tx", "rx", "rx_rejected", "echoes", "pf_error_final", "gamma_final",
+                "neighbour_estimate_error_max", "neighbour_bound_violations",
+                "neighbour_bound_violations_post_reset", "neighbour_bound_violations_after_loss"]
 SPEC_WINDOW = ["t0", "t1", "tx", "tx_rate", "pf_error_max", "pf_error_mean", "coord_error_max",
                "coord_error_mean"]
 
@@ -37,7 +43,7 @@ def make_series(k_steps: int, n: int, dt: float, packets=(), **fields) -> RunSer
     for k, v in fields.items():
         assert data[k].shape == np.shape(v), k
         data[k] = np.asarray(v, dtype=data[k].dtype)
-    for f in ("held", "link_bound", "held_sequence", "link_sequence"):
+    for f in ("held", "link_bound", "held_sequence", "link_sequence", "link_assumption"):
         data[f] = np.zeros((k_steps, 0))          # no neighbour pairs
     t = np.arange(k_steps) * dt
     pk = np.array([tuple(p) for p in packets], dtype=PACKET_DTYPE)
@@ -217,7 +223,7 @@ def test_estimate_bound_violations_counted_per_vehicle_step():
     bound = np.full((4, 3), 0.5)
     s = make_series(4, 3, 1.0, estimate_error=err, estimate_bound=bound)
     assert summary_of(s, {})["estimate_bound_violations"] == 3
-    assert analysis.bound_violations(s).sum() == 3
+    assert invariants.bound_violations(s).sum() == 3
 
 
 def test_summary_keys_types_and_json(tmp_path):
@@ -286,7 +292,7 @@ def test_write_figures_pngs(tmp_path, monkeypatch):
     for p in paths:
         assert p.exists() and p.stat().st_size > 10_000
         assert png_size(p) == plots.pixel_size(p.name)
-    assert axes_count[1] == 3           # fig_errors: PF, coordination, sigma panels
+    assert axes_count[1] == 4           # fig_errors: PF, coordination, held copies, sigma
     assert axes_count[2] == 2           # fig_transmissions: raster + cumulative
     assert axes_count[0] == 1           # one 3-D axes
 

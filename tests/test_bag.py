@@ -57,7 +57,7 @@ def status(step: int):
     m.estimates = [0.1 * step, -0.1 * step]
     # rosbags mis-sizes an empty sequence of 8-byte elements; a vehicle always has neighbours
     m.estimate_sequences, m.link_sequences = [step, step], [step // 3, step // 3]
-    m.link_bounds = [0.5, 0.5]
+    m.link_bounds, m.link_assumptions = [0.5, 0.5], [0, 0]
     m.tx, m.saturated = step // 3, step % 2 == 0
     return m
 

@@ -39,30 +39,52 @@ def run_cpf(args, timeout=300):
                           text=True, timeout=timeout, cwd=ROOT)
 
 
+POLICY = "communication.trigger.policy="
+
+
 @pytest.mark.parametrize("scenario, t_final, sets", [
     ("scenarios/paper_auv3.yaml", 30.0, []),
     ("scenarios/strict_feedback_delay.yaml", 12.0, []),
-])
+    ("scenarios/strict_feedback_delay.yaml", 12.0, [POLICY + "decaying"]),
+    ("scenarios/paper_auv3.yaml", 10.0, [POLICY + "relative", "links.loss=0.2"]),
+    ("scenarios/strict_feedback_delay.yaml", 12.0, [POLICY + "periodic"]),
+    ("scenarios/paper_auv3.yaml", 10.0, [POLICY + "every_step"]),
+], ids=["paper", "delay", "decaying", "relative-lossy", "periodic", "every_step"])
 def test_lockstep_run_reproduces_inprocess_run(run_dir, scenario, t_final, sets):
+    overrides = [a for s in sets for a in ("--set", s)]
     result = run_cpf([scenario, "--mode", "distributed", "--t-final", str(t_final),
-                      "--out", str(run_dir), *sets])
+                      "--out", str(run_dir), *overrides])
     assert result.returncode == 0, result.stderr
     assert "ROS_DOMAIN_ID=" in result.stderr
     distributed = RunSeries.load(run_dir / "series.npz")
-    reference, _ = run_inprocess(load_scenario(ROOT / scenario, t_final=t_final))
+    reference, _ = run_inprocess(load_scenario(ROOT / scenario, sets, t_final=t_final))
     assert distributed.names == reference.names
     assert len(reference.packets) > 0, "the comparison needs transmissions"
     # the same transmission instants (every packet: step, sender, receiver, sequence, kind)
     assert np.array_equal(distributed.packets, reference.packets)
-    for field in ("gamma", "gamma_dot", "v_tilde", "pf_error", "estimate_error"):
-        np.testing.assert_allclose(distributed.data[field], reference.data[field],
-                                   rtol=0, atol=1e-9, err_msg=field)
-    np.testing.assert_allclose(distributed.position, reference.position, rtol=0, atol=1e-9)
+    for field, array in reference.data.items():             # bit for bit, every field
+        assert np.array_equal(distributed.data[field], array, equal_nan=True), field
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["mode"] == "distributed"
     assert summary["tx_total"] == int(np.sum(reference.packets["kind"] == 0))
+    assert summary["neighbour_estimate_error_max"] == held_error_from_statuses(run_dir)
+    # the progress line counts what the summary counts: DATA packets, not echoes
+    last_progress = re.findall(r"tx\s+(\d+)", result.stderr.split("[cpf] done")[0])[-1]
+    assert int(last_progress) == summary["tx_total"]
     for name in ("fig_trajectories.png", "fig_errors.png", "fig_transmissions.png"):
         assert (run_dir / name).stat().st_size > 10_000
+
+
+def held_error_from_statuses(run_dir) -> float:
+    """max over steps and neighbour pairs of |gamma_hat_j held by i - gamma_j|, straight from
+    the recorded VehicleStatus messages (independent of the series and the analysis)."""
+    gamma, held = {}, []
+    for topic, type_name, _t, data in iter_messages(run_dir / "recording"):
+        if topic.endswith("/status"):
+            m = decode(type_name, data)
+            gamma[(m.step, m.vehicle)] = m.gamma
+            held += [(m.step, j, e) for j, e in zip(m.neighbours, m.estimates, strict=True)]
+    return max(abs(e - gamma[(k, j)]) for k, j, e in held)
 
 
 def test_recording_decodes_with_two_implementations(run_dir):

@@ -62,9 +62,9 @@ def make_status(step: int = 3) -> VehicleStatus:
         angular_velocity=np.array([0.0, 0.01, -0.02]),
         pf_error=1.0000000000000002, tracking_error=0.7071067811865476,
         lyapunov=12.5, trigger_index=0.999999999, estimate_error=0.49999999,
-        estimate_bound=0.5, threshold=0.5, neighbours=(2, 3),
+        estimate_bound=0.5, threshold=0.5, estimate_assumption=1, neighbours=(2, 3),
         estimates=(0.30000000000000004, -2.5e-8), estimate_sequences=(7, 2**63),
-        link_bounds=(0.5625, math.inf), link_sequences=(7, 0),
+        link_bounds=(0.5625, math.inf), link_sequences=(7, 0), link_assumptions=(0, 2),
         tx=2**64 - 1, echoes=4, rx=123456789, rx_rejected=0, saturated=True)
 
 
@@ -85,6 +85,8 @@ def assert_status_equal(a: VehicleStatus, b: VehicleStatus) -> None:
     assert [bits(e) for e in a.link_bounds] == [bits(e) for e in b.link_bounds]
     assert a.estimate_sequences == b.estimate_sequences
     assert a.link_sequences == b.link_sequences
+    assert a.link_assumptions == b.link_assumptions
+    assert a.estimate_assumption == b.estimate_assumption
     assert isinstance(b.estimates, tuple) and isinstance(b.neighbours, tuple)
 
 
@@ -174,7 +176,8 @@ def test_status_accepts_numpy_scalars_and_empty_neighbours():
     s = make_status()
     s = VehicleStatus(**{**s.__dict__, "gamma": np.float64(0.25), "tx": np.int64(5),
                          "saturated": np.bool_(False), "neighbours": (), "estimates": (),
-                         "estimate_sequences": (), "link_bounds": (), "link_sequences": ()})
+                         "estimate_sequences": (), "link_bounds": (), "link_sequences": (),
+                         "link_assumptions": ()})
     back = VehicleStatus(**convert.status_fields(convert.status_to_msg(s, "auv1"), dt=DT))
     assert back.gamma == 0.25 and back.tx == 5 and back.saturated is False
     assert back.neighbours == () and back.estimates == ()
@@ -237,8 +240,9 @@ def test_message_definitions():
         "header", "step", "vehicle", "name", "gamma", "gamma_dot", "v_tilde", "omega_bar",
         "position", "desired", "orientation", "linear_velocity", "angular_velocity",
         "pf_error", "tracking_error", "lyapunov", "trigger_index", "estimate_error",
-        "estimate_bound", "threshold", "neighbours", "estimates", "estimate_sequences",
-        "link_bounds", "link_sequences", "tx", "echoes", "rx", "rx_rejected", "saturated"]
+        "estimate_bound", "threshold", "estimate_assumption", "neighbours", "estimates",
+        "estimate_sequences", "link_bounds", "link_sequences", "link_assumptions", "tx",
+        "echoes", "rx", "rx_rejected", "saturated"]
     assert fields["neighbours"] == "sequence<int32>" and fields["tx"] == "uint64"
     # every field is commented in the .msg files (comments show in `ros2 interface show`)
     for name in ("CoordinationPacket", "VehicleStatus", "Step", "Ack", "RunControl",
@@ -432,10 +436,11 @@ def test_yaml_nested_and_arrays():
         "state: 2\nlast_step: 41\nreason: '<string length: <17>>'\n"
     assert message_to_yaml(r, truncate_length=7) == \
         "state: 2\nlast_step: 41\nreason: vehicle...\n"
-    a = Ack(step=-1, participant="relay", sent=0, vehicles=[], deliveries=[])
-    assert message_to_yaml(a) == \
-        "step: -1\nparticipant: relay\nsent: 0\nvehicles: []\ndeliveries: []\n"
-    assert message_to_csv(a) == "-1,relay,0,,"
+    a = Ack(step=-1, participant="relay", sent=0, vehicles=[], deliveries=[],
+            diverged_at=math.nan)
+    assert message_to_yaml(a) == ("step: -1\nparticipant: relay\nsent: 0\nvehicles: []\n"
+                                  "deliveries: []\ndiverged_at: .nan\ndivergence_cause: ''\n")
+    assert message_to_csv(a) == "-1,relay,0,,,nan,"
 
 
 def test_yaml_fixed_arrays_and_truncation():

@@ -20,7 +20,8 @@ from cpf_coordination.estimators import EstimatorModel, estimate_from
 from cpf_coordination.links import Relay, delivery_step
 from cpf_coordination.packets import BROADCAST, Kind, Packet
 from cpf_coordination.triggers import FixedThreshold
-from cpf_sim.analysis import bound_violations, coordination_error, summarize
+from cpf_sim.analysis import coordination_error, summarize
+from cpf_sim.invariants import bound_violations
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import SCENARIO_DIR, load_scenario
 
