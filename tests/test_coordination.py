@@ -287,3 +287,23 @@ def test_loss_is_seeded_per_direction():
     assert first == again and first != other
     lost = sum(o is None for o in first)
     assert 30 < lost < 90                                   # ~ Bernoulli(0.3) of 200
+
+
+# -- the wire encoding -------------------------------------------------------------------------
+def test_wire_encoding_round_trips_exactly_and_has_the_documented_size():
+    from cpf_coordination.wire import MAC_BYTES, WireError, decode, encode, frame_bytes
+    dt = 0.05
+    p = data(7 * dt, 3, 41, gamma=0.1 + 0.2, gamma_dot=-1e-300, v_r=1.0, v_tilde=-0.0,
+             omega_bar=5e-324)
+    raw = encode(p, 7)
+    assert len(raw) == 11 + 40 and decode(raw, dt) == (p, 7)
+    assert raw[2] == 0xFF                                   # broadcast receiver byte
+    echo = Packet(stamp=9 * dt, sender=1, receiver=3, sequence=41, kind=Kind.ECHO,
+                  echoed_delay=0.1, data_stamp=7 * dt)
+    assert decode(encode(echo, 9), dt) == (echo, 9) and len(encode(echo, 9)) == 11 + 16
+    assert frame_bytes(p, header_bytes=4) == 4 + 51 + MAC_BYTES
+    assert encode(p, 7) != encode(data(7 * dt, 3, 41, gamma=0.3), 7)   # every bit counts
+    with pytest.raises(WireError):
+        encode(data(0.0, 300, 1), 0)
+    with pytest.raises(WireError):
+        decode(raw[:5], dt)
