@@ -17,8 +17,9 @@ from pathlib import Path
 
 import yaml
 
-from cpf_sim.distributed import Launch, node_args, run_distributed
+from cpf_sim.distributed import Launch, RunFiles, run_distributed
 from cpf_sim.domain import allocate_domain
+from cpf_sim.keys import RunKeys
 from cpf_sim.run import main as run_main
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import DEFAULT_SCENARIO, load_scenario
@@ -27,16 +28,20 @@ HERE = Path(__file__).resolve().parent
 
 
 def bare_barrier(scenario, participants: list[str], workdir: Path) -> float:
+    """The clock stepping do-nothing participants (signed acks, as the run's nodes)."""
     scenario_file = workdir / "scenario.yaml"
     scenario_file.write_text(yaml.safe_dump(scenario.data, sort_keys=False))
+    keys = RunKeys(scenario.names)
     lease = allocate_domain()
     launch = Launch()
     try:
         env = lease.env()
         for name in participants:
-            launch.start(name, [str(HERE / "barrier_participant.py"), name], env, workdir)
-        clock = launch.start("clock", node_args(
-            "cpf_sim.ros.clock", scenario_file, workdir, "-p", "recorder:=false",
+            launch.start(name, [str(HERE / "barrier_participant.py"), name, str(keys.path)],
+                         env, workdir)
+        files = RunFiles(scenario_file, workdir, keys.path)
+        clock = launch.start("clock", files.args(
+            "cpf_sim.ros.clock", "-p", "recorder:=false",
             "-p", "participants:=[" + ",".join(participants) + "]"), env, workdir,
             stdout=subprocess.PIPE)
         wall = None
@@ -50,6 +55,7 @@ def bare_barrier(scenario, participants: list[str], workdir: Path) -> float:
     finally:
         launch.stop()
         lease.release()
+        keys.remove()
 
 
 def main():

@@ -13,7 +13,7 @@ import numpy as np
 
 from cpf_coordination.packets import Kind, Packet
 
-__all__ = ["time_msg", "time_float", "packet_to_msg", "msg_to_packet", "packet_from",
+__all__ = ["time_msg", "time_float", "packet_to_msg", "msg_to_packet",
            "status_to_msg", "status_fields", "odometry_from_status", "path_msg"]
 
 _NS = 1_000_000_000
@@ -94,20 +94,6 @@ def msg_to_packet(msg, dt: float) -> Packet:
         echoed_delay=msg.echoed_delay,
         data_stamp=msg.data_stamp,
     )
-
-
-def packet_from(msg, sender: int, dt: float) -> Packet | None:
-    """The packet `msg` on vehicle `sender`'s packets topic, or None when it is not one: a
-    malformed message (unknown kind, non-integer fields) or one that names another sender.
-    The relay forwards only these, and a recording is analysed with the same rule, so a stray
-    publisher on a packets topic is rejected and counted, never counted as a transmission.
-    (Non-finite values pass here; the receiver's CommunicationLogic rejects and counts them.)
-    """
-    try:
-        p = msg_to_packet(msg, dt)
-    except (ValueError, TypeError):
-        return None
-    return p if p.sender == sender else None
 
 
 # --- VehicleStatus -----------------------------------------------------------------------------

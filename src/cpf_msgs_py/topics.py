@@ -10,6 +10,7 @@ STEP = "/cpf/step"
 ACK = "/cpf/ack"
 CONTROL = "/cpf/control"
 SCENARIO = "/cpf/scenario"
+REJECTED = "/cpf/rejected"   # the recorder files refused messages under <this>/<reason><topic>
 CLOCK = "/clock"
 RELAY_STATS = "/relay/stats"
 READY_STEP = -1           # Ack.step of the start-up handshake
@@ -78,7 +79,7 @@ def run_topics(vehicles: list[str]) -> list[tuple[str, str]]:
     """(topic, type) of every topic of a run with these vehicles."""
     out = [(CLOCK, "rosgraph_msgs/msg/Clock"), (STEP, "cpf_msgs/msg/Step"),
            (ACK, "cpf_msgs/msg/Ack"), (CONTROL, "cpf_msgs/msg/RunControl"),
-           (SCENARIO, "std_msgs/msg/String"), (RELAY_STATS, "cpf_msgs/msg/RelayStats")]
+           (SCENARIO, "cpf_msgs/msg/Scenario"), (RELAY_STATS, "cpf_msgs/msg/RelayStats")]
     for v in vehicles:
         out += vehicle_topics(v)
     return out

@@ -7,6 +7,7 @@ SIGTERM, then SIGKILL. The recorder is stopped last so that it finishes a readab
 """
 from __future__ import annotations
 
+import ctypes
 import math
 import os
 import signal
@@ -18,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .domain import allocate_domain
+from .keys import RunKeys
 from .scenario import Scenario
 
 
@@ -42,11 +44,29 @@ class NodeProcess:
             return ""
 
 
+def _die_with_parent(parent: int):
+    """preexec_fn: the child gets SIGTERM when the launcher dies, however it dies
+    (PR_SET_PDEATHSIG), and exits at once if the launcher is already gone."""
+    libc = ctypes.CDLL(None, use_errno=True)
+
+    def arm():
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+        if os.getppid() != parent:
+            os._exit(1)
+    return arm
+
+
+_PR_SET_PDEATHSIG = 1
+
+
 @dataclass
 class Launch:
-    """The processes of one run, and how to stop them."""
+    """The processes of one run, and how to stop them. Each runs in a process group of its
+    own, dies with the launcher (PR_SET_PDEATHSIG), and inherits the run's domain lease, so
+    the domain is held until the last of them is gone."""
 
     procs: list[NodeProcess] = field(default_factory=list)
+    keep_fds: tuple[int, ...] = ()
 
     def start(self, name: str, args: list[str], env: dict, log_dir: Path,
               stdout=None) -> NodeProcess:
@@ -54,7 +74,8 @@ class Launch:
         handle = open(log, "w")
         popen = subprocess.Popen([sys.executable, *args], env=env, start_new_session=True,
                                  stdout=stdout or handle, stderr=handle,
-                                 stdin=subprocess.DEVNULL, text=True)
+                                 stdin=subprocess.DEVNULL, text=True, pass_fds=self.keep_fds,
+                                 preexec_fn=_die_with_parent(os.getpid()))
         handle.close()
         proc = NodeProcess(name, popen, log)
         self.procs.append(proc)
@@ -83,66 +104,82 @@ class Launch:
                         pass
 
 
-def node_args(module: str, scenario_file: Path, base_dir: Path, *extra: str) -> list[str]:
-    return ["-m", module, "--ros-args", "-p", f"scenario_file:={scenario_file}",
-            "-p", f"base_dir:={base_dir}", *extra]
+@dataclass(frozen=True)
+class RunFiles:
+    """What every node of a run is given: the resolved scenario, the folder the files it
+    names are found in, and the key file (a path: the keys themselves stay in the file)."""
+
+    scenario: Path
+    base_dir: Path
+    keys: Path
+
+    def args(self, module: str, *extra: str) -> list[str]:
+        """The command line of node process `module`."""
+        return ["-m", module, "--ros-args", "-p", f"scenario_file:={self.scenario}",
+                "-p", f"base_dir:={self.base_dir}", "-p", f"keys_file:={self.keys}", *extra]
 
 
 def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str = "lockstep",
                     rate: float = 1.0, timeout: float = 10.0, log=sys.stderr,
-                    record: bool = True, stop_on_divergence: bool = False) -> Path | None:
+                    record: bool = True, stop_on_divergence: bool = False,
+                    keys_file: Path | None = None) -> Path | None:
     """Run the scenario as separate ROS 2 processes; returns the recording's directory.
 
-    `out/scenario.yaml` must hold the resolved scenario (run.py writes it). Raises RunFailed
-    with the clock's or the failing node's message when the run does not complete.
-    `record=False` (benchmarks only: a run is analysed from its recording) runs without the
-    recorder and returns None."""
-    scenario_file = (out / "scenario.yaml").resolve()
-    base_dir = Path(scenario.file).resolve().parent
-    recording = out / "recording"
+    `out/scenario.yaml` must hold the resolved scenario (run.py writes it). A fresh key set is
+    made for the run unless `keys_file` names pre-provisioned keys. Raises RunFailed with the
+    clock's or the failing node's message when the run does not complete. `record=False`
+    (benchmarks only: a run is analysed from its recording) runs without the recorder and
+    returns None."""
     log_dir = out / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
-    lease = allocate_domain()
-    env = lease.env()
-    env["PYTHONUNBUFFERED"] = "1"
-    print(f"[cpf] ROS_DOMAIN_ID={lease.domain_id} (attach with: scripts/cpf topic list "
-          f"--domain-id {lease.domain_id})", file=log, flush=True)
-    launch = Launch()
-    recorder_flag = ("-p", f"recorder:={str(record).lower()}")
-    try:
-        if record:
-            launch.start("recorder", node_args("cpf_sim.ros.recorder", scenario_file,
-                                               base_dir, "-p", f"output:={recording}"),
-                         env, log_dir)
-        launch.start("relay", node_args("cpf_sim.ros.relay", scenario_file, base_dir,
-                                        *recorder_flag), env, log_dir)
-        for name in scenario.names:
-            launch.start(name, node_args("cpf_sim.ros.vehicle", scenario_file, base_dir,
-                                         "-r", f"__ns:=/{name}", "-p", f"vehicle:={name}",
-                                         *recorder_flag), env, log_dir)
-        clock = launch.start("clock", node_args(
-            "cpf_sim.ros.clock", scenario_file, base_dir, "-p", f"mode:={mode}",
-            "-p", f"rate:={float(rate)}", "-p", f"timeout:={float(timeout)}",
-            "-p", f"stop_on_divergence:={str(stop_on_divergence).lower()}", *recorder_flag),
-            env, log_dir, stdout=subprocess.PIPE)
-        _follow_clock(clock, launch, progress)
-        code = clock.popen.wait()
-        if code != 0:
-            raise RunFailed(clock.tail(5) or f"the clock exited with status {code}")
-        if not record:
-            return None
-        # the recorder drains what is still in flight and exits on RunControl DONE
-        recorder = next(p for p in launch.procs if p.name == "recorder")
+    with RunKeys(scenario.names, keys_file) as keys, allocate_domain() as lease:
+        env = lease.env()
+        env["PYTHONUNBUFFERED"] = "1"
+        print(f"[cpf] ROS_DOMAIN_ID={lease.domain_id} (attach with: scripts/cpf topic list "
+              f"--domain-id {lease.domain_id})", file=log, flush=True)
+        files = RunFiles((out / "scenario.yaml").resolve(),
+                         Path(scenario.file).resolve().parent, keys.path.resolve())
+        launch = Launch(keep_fds=(lease.fd,))
         try:
-            recorder.popen.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            raise RunFailed("the recorder did not finish within 60 s") from None
-        if recorder.popen.returncode != 0:
-            raise RunFailed(f"the recorder failed:\n{recorder.tail()}")
-        return recording
-    finally:
-        launch.stop(order=["recorder"])
-        lease.release()
+            _start_nodes(launch, scenario, files, out / "recording" if record else None,
+                         env, log_dir)
+            clock = launch.start("clock", files.args(
+                "cpf_sim.ros.clock", "-p", f"mode:={mode}", "-p", f"rate:={float(rate)}",
+                "-p", f"timeout:={float(timeout)}",
+                "-p", f"stop_on_divergence:={str(stop_on_divergence).lower()}",
+                "-p", f"recorder:={str(record).lower()}"), env, log_dir, stdout=subprocess.PIPE)
+            _follow_clock(clock, launch, progress)
+            code = clock.popen.wait()
+            if code != 0:
+                raise RunFailed(clock.tail(5) or f"the clock exited with status {code}")
+            return _wait_for_recorder(launch, out / "recording") if record else None
+        finally:
+            launch.stop(order=["recorder"])
+
+
+def _start_nodes(launch: Launch, scenario: Scenario, files: RunFiles, recording: Path | None,
+                 env: dict, log_dir: Path) -> None:
+    """The recorder (when recording), the relay and one process per vehicle."""
+    recorder_flag = ("-p", f"recorder:={str(recording is not None).lower()}")
+    if recording is not None:
+        launch.start("recorder", files.args("cpf_sim.ros.recorder",
+                                            "-p", f"output:={recording}"), env, log_dir)
+    launch.start("relay", files.args("cpf_sim.ros.relay", *recorder_flag), env, log_dir)
+    for name in scenario.names:
+        launch.start(name, files.args("cpf_sim.ros.vehicle", "-r", f"__ns:=/{name}",
+                                      "-p", f"vehicle:={name}", *recorder_flag), env, log_dir)
+
+
+def _wait_for_recorder(launch: Launch, recording: Path) -> Path:
+    """The recorder drains what is still in flight and exits once the run has ended."""
+    recorder = next(p for p in launch.procs if p.name == "recorder")
+    try:
+        recorder.popen.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        raise RunFailed("the recorder did not finish within 60 s") from None
+    if recorder.popen.returncode != 0:
+        raise RunFailed(f"the recorder failed:\n{recorder.tail()}")
+    return recording
 
 
 def _follow_clock(clock: NodeProcess, launch: Launch, progress) -> None:

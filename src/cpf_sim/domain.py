@@ -21,6 +21,11 @@ class DomainLease:
     def __init__(self, domain_id: int, handle):
         self.domain_id, self._handle = domain_id, handle
 
+    @property
+    def fd(self) -> int:
+        """The lock's file descriptor: a child that inherits it holds the domain too."""
+        return self._handle.fileno()
+
     def env(self, base: dict | None = None) -> dict:
         """An environment for child processes on this domain."""
         env = dict(os.environ if base is None else base)

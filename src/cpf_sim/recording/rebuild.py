@@ -14,12 +14,13 @@ from pathlib import Path
 
 import yaml
 from cpf_msgs.msg import CoordinationPacket, RelayStats, RunControl
+from cpf_msgs.msg import Scenario as ScenarioMsg
 from cpf_msgs.msg import VehicleStatus as VehicleStatusMsg
 from rclpy.serialization import deserialize_message
-from std_msgs.msg import String
 
 from cpf_msgs_py import topics
-from cpf_msgs_py.convert import packet_from, status_fields
+from cpf_msgs_py.acceptance import PacketAcceptance
+from cpf_msgs_py.convert import status_fields
 from cpf_sim.rundir import write_run_folder
 from cpf_sim.scenario import Scenario, scenario_from_dict
 from cpf_sim.series import RunSeries, SeriesBuilder
@@ -49,7 +50,7 @@ def _scenario(bag: Bag, base_dir: Path | str | None) -> Scenario:
         raise IncompleteRecording(f"{bag.path}: the recording holds no {topics.SCENARIO} "
                                   f"message, so the run cannot be rebuilt from it"
                                   f"{_truncation(bag)}")
-    data = yaml.safe_load(deserialize_message(first[3], String).data)
+    data = yaml.safe_load(deserialize_message(first[3], ScenarioMsg).yaml)
     if not isinstance(data, dict):
         raise RecordingError(f"{bag.path}: {topics.SCENARIO} does not hold a scenario mapping")
     if base_dir is None:
@@ -69,8 +70,9 @@ def _messages_by_topic(bag: Bag, names: list[str]) -> dict[str, _Messages]:
 
 
 def _add_vehicle(builder: SeriesBuilder, bag: Bag, scenario: Scenario, i: int,
-                 by_topic: dict[str, _Messages]) -> None:
-    """Vehicle i's statuses and the packets the relay accepted from it."""
+                 by_topic: dict[str, _Messages], acceptance: PacketAcceptance) -> None:
+    """Vehicle i's statuses and the packets the relay accepted from it (the recorder filed
+    forged ones apart; the acceptance rule drops what else the relay refused)."""
     name, n_steps = scenario.names[i], scenario.n_steps
     status_topic = topics.status_topic(name)
     for _t, data in by_topic[status_topic]:
@@ -84,8 +86,8 @@ def _add_vehicle(builder: SeriesBuilder, bag: Bag, scenario: Scenario, i: int,
         builder.add_status(VehicleStatus(**status_fields(msg, scenario.dt)))
     for _t, data in by_topic[topics.packets_topic(name)]:
         msg = deserialize_message(data, CoordinationPacket)
-        packet = packet_from(msg, i, scenario.dt)     # the relay's rule: it forwarded only these
-        if packet is not None and 0 <= msg.step < n_steps:
+        reason, packet = acceptance.refusal(name, msg)
+        if not reason and 0 <= msg.step < n_steps:
             builder.add_packet(msg.step, packet)
 
 
@@ -93,8 +95,9 @@ def _series_builder(bag: Bag, scenario: Scenario,
                     by_topic: dict[str, _Messages]) -> SeriesBuilder:
     """Every recorded status and packet of the run, and the relay's lost count."""
     builder = SeriesBuilder(scenario.names, scenario.n_steps, scenario.dt, scenario.graph.edges)
+    acceptance = PacketAcceptance(scenario.names, scenario.dt)
     for i in range(len(scenario.names)):
-        _add_vehicle(builder, bag, scenario, i, by_topic)
+        _add_vehicle(builder, bag, scenario, i, by_topic, acceptance)
     stats = by_topic[topics.RELAY_STATS]
     if stats:
         builder.lost = int(deserialize_message(stats[-1][1], RelayStats).lost)

@@ -14,15 +14,16 @@ import sys
 import time
 from pathlib import Path
 
-from cpf_msgs.msg import Ack, RelayStats, RunControl, Step
+from cpf_msgs.msg import Ack, RelayStats, RunControl, Scenario, Step
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import String
 
 from cpf_coordination.config import ConfigError
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import time_msg
+from cpf_msgs_py.signing import open_signed, sign
+from cpf_sim.keys import read_keys
 from cpf_sim.scenario import load_run_scenario
 
 from .runtime import Process, run_process
@@ -35,6 +36,8 @@ class ClockNode(Node):
         super().__init__("clock", start_parameter_services=False)
         file = self.declare_parameter("scenario_file", "").value
         scenario = load_run_scenario(file, self.declare_parameter("base_dir", "").value)
+        self.run_key = read_keys(self.declare_parameter("keys_file", "").value).run
+        self.rejected = 0                          # control messages refused (not signed, ...)
         self.read_pacing()
         self.dt, self.last_step = scenario.dt, scenario.n_steps - 1
         # participants override: the bare-barrier benchmark steps do-nothing participants
@@ -59,11 +62,13 @@ class ClockNode(Node):
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, lockstep)
         self.step_pub = self.create_publisher(Step, topics.STEP, lockstep)
         self.control_pub = self.create_publisher(RunControl, topics.CONTROL, latched)
-        self.scenario_pub = self.create_publisher(String, topics.SCENARIO, latched)
-        self.create_subscription(Ack, topics.ACK, self.on_ack, lockstep)
-        self.create_subscription(RelayStats, topics.RELAY_STATS, self.on_relay_stats, lockstep)
-        self.scenario_pub.publish(String(data=Path(file).read_text()))
-        self.control_pub.publish(RunControl(state=RunControl.RUNNING, last_step=self.last_step))
+        self.scenario_pub = self.create_publisher(Scenario, topics.SCENARIO, latched)
+        self.create_subscription(Ack, topics.ACK, self.on_ack, lockstep, raw=True)
+        self.create_subscription(RelayStats, topics.RELAY_STATS, self.on_relay_stats, lockstep,
+                                 raw=True)
+        self.scenario_pub.publish(sign(Scenario(yaml=Path(file).read_text()), self.run_key))
+        self.control_pub.publish(sign(RunControl(state=RunControl.RUNNING,
+                                                 last_step=self.last_step), self.run_key))
         self.create_timer(0.25, self.watchdog)
 
     def read_pacing(self) -> None:
@@ -79,13 +84,14 @@ class ClockNode(Node):
         self.startup_timeout = float(self.declare_parameter("startup_timeout", 60.0).value)
 
     # -- the barrier -------------------------------------------------------------------------
-    def on_ack(self, msg: Ack):
-        if msg.step == topics.READY_STEP:
-            if msg.participant in self.waiting_for:
-                self.ready.add(msg.participant)
-                self.maybe_start()
+    def on_ack(self, data: bytes):
+        msg = open_signed(data, Ack, self.run_key)
+        if msg is None or not self.valid_ack(msg):
+            self.rejected += 1
             return
-        if msg.step < self.step or msg.participant not in self.stepping:
+        if msg.step == topics.READY_STEP:
+            self.ready.add(msg.participant)
+            self.maybe_start()
             return
         self.acks.setdefault(msg.step, {})[msg.participant] = msg
         acks = self.acks.get(self.step, {})
@@ -128,7 +134,8 @@ class ClockNode(Node):
         self.step = k
         self.last_progress = time.monotonic()
         self.clock_pub.publish(Clock(clock=time_msg(t)))
-        self.step_pub.publish(Step(step=k, t=t, vehicles=self.vehicles, inbox_counts=inbox))
+        self.step_pub.publish(sign(Step(step=k, t=t, vehicles=self.vehicles,
+                                        inbox_counts=inbox), self.run_key))
         self.report_progress(k)
 
     def report_progress(self, k: int, every: float = 0.5, force: bool = False):
@@ -163,18 +170,39 @@ class ClockNode(Node):
                         f"{', '.join(missing)} within {self.timeout:g} s: the participant "
                         "died or hangs")
 
-    def on_relay_stats(self, msg: RelayStats):
+    def valid_ack(self, msg: Ack) -> bool:
+        """A ready Ack from an expected participant, or the first Ack of the current step from
+        one that steps (the relay's with an inbox count per vehicle)."""
+        if msg.step == topics.READY_STEP:
+            return msg.participant in self.waiting_for and self.step < 0
+        if msg.participant not in self.stepping or msg.step != self.step \
+                or self.result is not None:
+            return False
+        if msg.participant in self.acks.get(msg.step, {}):
+            return False                             # a replay
+        return msg.participant != topics.RELAY or (
+            list(msg.vehicles) == list(self.vehicles)
+            and len(msg.deliveries) == len(self.vehicles))
+
+    def on_relay_stats(self, data: bytes):
+        msg = open_signed(data, RelayStats, self.run_key)
+        if msg is None:
+            self.rejected += 1
+            return
         self.relay_waiting = (msg.step + 1, list(msg.waiting_for))
 
     def finish(self, state: int, reason: str):
         self.result = RunControl(state=state, last_step=self.step, reason=reason)
-        self.control_pub.publish(self.result)
+        self.control_pub.publish(sign(self.result, self.run_key))
         self.control_pub.wait_for_all_acked(Duration(seconds=2.0))
 
     def exit_status(self) -> int | None:
         """0 when the run completed, 3 when it was aborted (the reason on stderr)."""
         if self.result is None:
             return None
+        if self.rejected:
+            print(f"[clock] refused {self.rejected} control messages (not signed with the run "
+                  "key, or not valid for the run)", file=sys.stderr, flush=True)
         if self.result.state == RunControl.ABORTED:
             print(f"[clock] run aborted: {self.result.reason}", file=sys.stderr, flush=True)
             return 3

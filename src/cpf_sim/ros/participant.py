@@ -14,6 +14,7 @@ from cpf_msgs.msg import Ack, RunControl
 from rclpy.node import Node
 
 from cpf_msgs_py import topics
+from cpf_msgs_py.signing import open_signed, sign
 
 __all__ = ["Requirement", "ReadinessGate", "RunEnd"]
 
@@ -38,8 +39,9 @@ class ReadinessGate:
     """
 
     def __init__(self, node: Node, participant: str, needed: list[Requirement], *,
-                 ack_readers: int | Callable[[], int], ack_pub=None, period: float = 0.05):
-        self.node, self.participant = node, participant
+                 run_key: bytes, ack_readers: int | Callable[[], int], ack_pub=None,
+                 period: float = 0.05):
+        self.node, self.participant, self.run_key = node, participant, run_key
         self.ack_pub = ack_pub or node.create_publisher(Ack, topics.ACK, topics.lockstep_qos())
         self.needed = [*needed, Requirement(f"{topics.ACK} readers",
                                             self.ack_pub.get_subscription_count, ack_readers)]
@@ -52,7 +54,8 @@ class ReadinessGate:
         if not missing:
             self.timer.cancel()
             self.ready = True
-            self.ack_pub.publish(Ack(step=topics.READY_STEP, participant=self.participant))
+            self.ack_pub.publish(sign(Ack(step=topics.READY_STEP, participant=self.participant),
+                                      self.run_key))
             return
         now = time.monotonic()
         if now - self.reported >= 5.0:
@@ -63,14 +66,19 @@ class ReadinessGate:
 
 class RunEnd:
     """Follows /cpf/control (latched): `exit_status()` is 0 once the run is over (DONE,
-    ABORTED or STOPPED)."""
+    ABORTED or STOPPED), as the clock says: a RunControl without the run key's tag is
+    refused and counted (`rejected`)."""
 
-    def __init__(self, node: Node):
-        self.over = False
+    def __init__(self, node: Node, run_key: bytes):
+        self.over, self.run_key, self.rejected = False, run_key, 0
         node.create_subscription(RunControl, topics.CONTROL, self.on_control,
-                                 topics.latched_qos())
+                                 topics.latched_qos(), raw=True)
 
-    def on_control(self, msg: RunControl) -> None:
+    def on_control(self, data: bytes) -> None:
+        msg = open_signed(data, RunControl, self.run_key)
+        if msg is None:
+            self.rejected += 1
+            return
         self.over = self.over or msg.state != RunControl.RUNNING
 
     def exit_status(self) -> int | None:

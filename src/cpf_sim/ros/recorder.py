@@ -20,11 +20,13 @@ from rclpy.serialization import deserialize_message
 from cpf_coordination.config import ConfigError
 from cpf_msgs_py import topics
 from cpf_msgs_py.yaml_dump import MessageTypeError, get_message_class
+from cpf_sim.keys import read_keys
 from cpf_sim.recording.qos import offered_qos_yaml
 from cpf_sim.recording.writer import BagWriter
 from cpf_sim.scenario import load_run_scenario
 
 from .participant import ReadinessGate, Requirement
+from .record_checks import RecordingChecks
 from .runtime import Process, run_process
 
 CHATTY = frozenset({"/rosout", "/parameter_events"})   # do not delay the end of a recording
@@ -38,7 +40,8 @@ class _Topic:
     qos: QoSProfile | None = None
     channel: int = 0                 # MCAP channel id, 0 until the first message
     known: bool = False              # one of the run's topics (subscribed at start-up)
-    last: bytes | None = None        # status topics: the last message received
+    last: bytes | None = None        # status topics: the last genuine message received
+    on_genuine: object = None        # called with each message that passes the run's rules
 
 
 class RecorderNode(Node):
@@ -56,7 +59,11 @@ class RecorderNode(Node):
         poll_s = float(self.declare_parameter("poll_s", 0.5).value)
         flush_s = float(self.declare_parameter("flush_s", 0.5).value)
         self.scenario = load_run_scenario(file, base_dir) if file else None
+        keys_file = self.declare_parameter("keys_file", "").value
         self.names = self.scenario.names if self.scenario is not None else []
+        self.keys = read_keys(keys_file, self.names) if keys_file else None
+        self.checks = RecordingChecks(self.names, self.scenario.dt if self.scenario else 1.0,
+                                      self.keys)
         custom = {"cpf.recorder": "cpf_sim.ros.recorder"}
         if self.scenario is not None:
             custom["cpf.scenario"] = self.scenario.name
@@ -108,44 +115,39 @@ class RecorderNode(Node):
         cls = get_message_class(type_name)
         t = self.topics[name] = _Topic(name, type_name, qos=qos, known=known)
         if name == topics.CONTROL:
-            callback = self._control_callback(t)
+            t.on_genuine = self._on_control
         elif name in self.status_topics:
-            callback = self._status_callback(t)
-        else:
-            callback = self._callback(t)
-        t.sub = self.create_subscription(cls, name, callback, qos, raw=True)
+            t.on_genuine = lambda data, t=t: setattr(t, "last", data)   # the end needs it
+        t.sub = self.create_subscription(cls, name, self._callback(t), qos, raw=True)
 
     def _callback(self, t: _Topic):
-        write = self.writer.write
-        open_channel = self._open_channel
-        now = time.time_ns
+        """Write every message; one that fails the run's rules (a forged or replayed one) goes
+        to `/cpf/rejected/<reason><topic>`, so the run's own topics hold only genuine ones."""
+        write, open_channel, now = self.writer.write, self._open_channel, time.time_ns
+        check = self.checks.checker(t.name)
 
         def on_message(data, info):
             stamp = info["received_timestamp"] or now()
-            write(t.channel or open_channel(t), data, stamp, info["source_timestamp"] or stamp)
+            source = info["source_timestamp"] or stamp
+            reason = check(data) if check is not None else ""
+            target = self._quarantine(t, reason) if reason else t
+            write(target.channel or open_channel(target), data, stamp, source)
+            if not reason and t.on_genuine is not None:
+                t.on_genuine(data)
         return on_message
 
-    def _status_callback(self, t: _Topic):
-        plain = self._callback(t)
+    def _quarantine(self, t: _Topic, reason: str) -> _Topic:
+        name = f"{topics.REJECTED}/{reason}{t.name}"
+        if name not in self.topics:
+            self.topics[name] = _Topic(name, t.type, qos=t.qos)
+        return self.topics[name]
 
-        def on_status(data, info):
-            plain(data, info)
-            t.last = data           # the recorder ends once every last status is in
-        return on_status
-
-    def _control_callback(self, t: _Topic):
-        plain = self._callback(t)
-
-        def on_control(data, info):
-            plain(data, info)
-            msg = deserialize_message(data, RunControl)
-            if msg.state != RunControl.RUNNING and self.final is None:
-                self.final, self.final_at = msg, time.monotonic()
-                state = self.end_name(msg)
-                self.get_logger().info(f"run {state} at step {msg.last_step}"
-                                       + (f": {msg.reason}" if msg.reason else "")
-                                       + "; draining")
-        return on_control
+    def _on_control(self, data: bytes) -> None:
+        msg = deserialize_message(data, RunControl)
+        if msg.state != RunControl.RUNNING and self.final is None:
+            self.final, self.final_at = msg, time.monotonic()
+            self.get_logger().info(f"run {self.end_name(msg)} at step {msg.last_step}"
+                                   + (f": {msg.reason}" if msg.reason else "") + "; draining")
 
     def _open_channel(self, t: _Topic) -> int:
         """Register the topic's MCAP channel, with the QoS its publishers offer now."""
@@ -251,6 +253,7 @@ class RecorderNode(Node):
 def make_recorder() -> Process:
     node = RecorderNode()
     gate = ReadinessGate(node, topics.RECORDER, node.needed(),
+                         run_key=node.keys.run if node.keys else b"",
                          ack_readers=lambda: len(node.ack_readers()))
     return Process([node], node.exit_status, on_exit=node.close, extra={"gate": gate})
 

@@ -21,8 +21,11 @@ from rclpy.node import Node
 from cpf_coordination.config import ConfigError
 from cpf_coordination.packets import Kind, Packet
 from cpf_msgs_py import topics
-from cpf_msgs_py.convert import packet_from, time_msg
+from cpf_msgs_py.acceptance import REASONS, PacketAcceptance
+from cpf_msgs_py.convert import time_msg
+from cpf_msgs_py.signing import open_signed, sign
 from cpf_sim.divergence import DivergenceMonitor
+from cpf_sim.keys import read_keys
 from cpf_sim.scenario import load_run_scenario
 
 from .participant import ReadinessGate, Requirement, RunEnd
@@ -36,6 +39,7 @@ class RelayNode(Node):
         super().__init__("relay", start_parameter_services=False)
         scenario = load_run_scenario(self.declare_parameter("scenario_file", "").value,
                                      self.declare_parameter("base_dir", "").value)
+        self.keys = read_keys(self.declare_parameter("keys_file", "").value, scenario.names)
         self.readers = 1 + int(self.declare_parameter("recorder", True).value)
         self.names, self.dt = scenario.names, scenario.dt
         self.relay = scenario.relay()
@@ -50,7 +54,8 @@ class RelayNode(Node):
         self.monitor = DivergenceMonitor(scenario.divergence, scenario.graph.edges,
                                          scenario.offsets)
         self.errors: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self.malformed = 0
+        self.acceptance = PacketAcceptance(self.names, self.dt, self.keys)
+        self.rejected: Counter[str] = Counter()           # by reason (RelayStats)
         self.closed_at = None          # wall time the last step closed (None: not started)
         self.last_stats = None
 
@@ -65,7 +70,7 @@ class RelayNode(Node):
             for n in self.names]
         self.status_subs = [
             self.create_subscription(VehicleStatus, topics.status_topic(n),
-                                     lambda m, n=n: self.on_status(n, m), lockstep)
+                                     lambda m, n=n: self.on_status(n, m), lockstep, raw=True)
             for n in self.names]
         self.create_timer(0.25, self.report_waiting)
 
@@ -81,18 +86,20 @@ class RelayNode(Node):
         return out
 
     def on_packet(self, vehicle: str, msg: CoordinationPacket) -> None:
-        p = packet_from(msg, self.names.index(vehicle), self.dt)
-        if p is None or msg.step < self.step:
-            self.malformed += 1      # malformed, not this topic's vehicle, or for a closed step
+        reason, p = self.acceptance.refusal(vehicle, msg, step=self.step)
+        if reason:
+            self.rejected[reason] += 1
             return
         self.packets[msg.step].append(p)
         self.messages[p] = msg
         self.counts[(msg.step, vehicle)] += 1
         self.try_close()
 
-    def on_status(self, vehicle: str, msg: VehicleStatus) -> None:
-        if msg.step < self.step or vehicle in self.acks[msg.step]:
-            self.malformed += 1      # a status for a step already closed, or a duplicate
+    def on_status(self, vehicle: str, data: bytes) -> None:
+        msg = open_signed(data, VehicleStatus, self.keys.run)
+        reason = self.status_refusal(vehicle, msg)
+        if reason:
+            self.rejected[reason] += 1
             return
         if self.closed_at is None:
             self.closed_at = time.monotonic()        # the run has started
@@ -104,6 +111,19 @@ class RelayNode(Node):
         i = self.names.index(vehicle)
         gamma[i], pf[i] = msg.gamma, msg.pf_error
         self.try_close()
+
+    def status_refusal(self, vehicle: str, msg: VehicleStatus | None) -> str:
+        if msg is None:
+            return "bad_mac"
+        if msg.vehicle != self.names.index(vehicle) or msg.name != vehicle:
+            return "unknown_sender"
+        if vehicle in self.acks.get(msg.step, {}):
+            return "replay"
+        if msg.step != self.step:
+            return "stale"
+        if msg.tx + msg.echoes < self.sent_so_far[vehicle]:
+            return "malformed"               # cumulative counters never decrease
+        return ""
 
     def step_complete(self, k: int) -> bool:
         acks = self.acks.get(k, {})
@@ -124,11 +144,11 @@ class RelayNode(Node):
             self.publish_stats(k)
             self.monitor.observe(k * self.dt, *self.errors.pop(k))
             at = self.monitor.diverged_at
-            self.ack_pub.publish(Ack(
+            self.ack_pub.publish(sign(Ack(
                 step=k, participant=topics.RELAY,
                 sent=sum(p.kind is Kind.DATA for p in sent), vehicles=self.names,
                 deliveries=deliveries, diverged_at=math.nan if at is None else at,
-                divergence_cause=self.monitor.cause))
+                divergence_cause=self.monitor.cause), self.keys.run))
             self.closed_at = time.monotonic()
             del self.acks[k]
             for n in self.names:
@@ -142,8 +162,9 @@ class RelayNode(Node):
     def deliver(self, step: int, vehicle: str, packets: list[Packet]) -> int:
         """Publish the Delivery of `packets` (the senders' own messages) to one inbox."""
         if packets:
-            self.inbox_pubs[vehicle].publish(
-                Delivery(step=step, packets=[self.messages[p] for p in packets]))
+            self.inbox_pubs[vehicle].publish(sign(
+                Delivery(step=step, packets=[self.messages[p] for p in packets]),
+                self.keys.run))
         for p in packets:
             self.pending[p] -= 1
             if self.pending[p] == 0:
@@ -153,17 +174,18 @@ class RelayNode(Node):
     def publish_stats(self, k: int, waiting_for: list[str] | None = None) -> None:
         """RelayStats at step 0, whenever a counter changed, and while a step waits (the last
         one holds the run's totals; a quiet channel costs nothing per step)."""
-        c = self.relay.counters
-        counters = (c.received, c.delivered, c.lost, c.rejected + self.malformed,
-                    self.relay.in_flight)
+        c, r = self.relay.counters, self.rejected
+        counters = (c.received, c.delivered, c.lost, c.rejected + sum(r.values()),
+                    self.relay.in_flight, *(r[reason] for reason in REASONS))
         if k > 0 and counters == self.last_stats and waiting_for is None:
             return
         self.last_stats = counters
         stats = RelayStats(step=k, received=counters[0], delivered=counters[1],
                            lost=counters[2], rejected=counters[3], in_flight=counters[4],
-                           waiting_for=waiting_for or [])
+                           waiting_for=waiting_for or [],
+                           **{f"rejected_{reason}": r[reason] for reason in REASONS})
         stats.header.stamp = time_msg(max(k, 0) * self.dt)
-        self.stats_pub.publish(stats)
+        self.stats_pub.publish(sign(stats, self.keys.run))
 
     def report_waiting(self) -> None:
         """Name the vehicles step `self.step` still waits for, once it has waited 1 s."""
@@ -176,9 +198,9 @@ class RelayNode(Node):
 
 def make_relay() -> Process:
     node = RelayNode()
-    ReadinessGate(node, topics.RELAY, node.needed(), ack_readers=node.readers,
-                  ack_pub=node.ack_pub)
-    return Process([node], RunEnd(node).exit_status)
+    ReadinessGate(node, topics.RELAY, node.needed(), run_key=node.keys.run,
+                  ack_readers=node.readers, ack_pub=node.ack_pub)
+    return Process([node], RunEnd(node, node.keys.run).exit_status)
 
 
 def main(argv=None) -> int:

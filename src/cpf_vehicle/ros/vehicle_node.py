@@ -2,8 +2,9 @@
 mathematics is `VehicleRuntime.step`, the same call the in-process runner makes.
 
 On Step k it waits until the relay's Delivery for step k holds the announced packets, runs the
-step, publishes its packets (tagged k, only on trigger events and echoes), then its status k,
-which acknowledges step k to the relay, and odometry. Data flow: docs/architecture.md.
+step, publishes its packets (tagged k and signed with its key), then its status k, which
+acknowledges step k to the relay, and odometry. Every control message it reads must carry the
+run key's tag, every packet its sender's; the rest is refused and counted (docs/architecture.md).
 """
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from cpf_msgs.msg import CoordinationPacket, Delivery, Step, VehicleStatus
 from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 
+from cpf_coordination.auth import KeySet
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import (
     msg_to_packet,
@@ -23,6 +25,7 @@ from cpf_msgs_py.convert import (
     path_msg,
     status_to_msg,
 )
+from cpf_msgs_py.signing import open_signed, packet_is_authentic, sign, sign_packet
 from cpf_vehicle.runtime import VehicleRuntime
 
 __all__ = ["VehicleSetup", "VehicleNode"]
@@ -34,11 +37,14 @@ class VehicleSetup:
 
     runtime: VehicleRuntime
     dt: float
+    names: tuple[str, ...]         # the run's vehicles, by index
+    last_step: int
+    keys: KeySet
     desired_path: np.ndarray       # (N, 3) points of z_d(gamma) over the run, for viewers
 
 
-# (scenario_file, base_dir, vehicle name) -> VehicleSetup
-SetupLoader = Callable[[str, str, str], VehicleSetup]
+# (scenario_file, base_dir, vehicle name, keys_file) -> VehicleSetup
+SetupLoader = Callable[[str, str, str, str], VehicleSetup]
 
 
 class VehicleNode(Node):
@@ -49,13 +55,16 @@ class VehicleNode(Node):
         file = self.declare_parameter("scenario_file", "").value
         base_dir = self.declare_parameter("base_dir", "").value
         self.vehicle = self.declare_parameter("vehicle", "").value
+        keys_file = self.declare_parameter("keys_file", "").value
         recorder = self.declare_parameter("recorder", True).value   # is the run recorded?
         # the full-rate record is the status; viewers (RViz, `cpf topic echo`) need no more
         # than 10 Hz of sim time, and it halves the per-step traffic
         odom_period = self.declare_parameter("odom_period", 0.1).value
-        setup = load_setup(file, base_dir, self.vehicle)
-        self.runtime, self.dt = setup.runtime, setup.dt
+        setup = self.setup = load_setup(file, base_dir, self.vehicle, keys_file)
+        self.runtime, self.dt, self.run_key = setup.runtime, setup.dt, setup.keys.run
+        self.own_key = setup.keys.sender_key(self.vehicle)
         self.odom_every = max(1, round(odom_period / self.dt))
+        self.done = -1                         # the last step run
         self.pending: Step | None = None
         self.inbox: dict[int, list] = {}
 
@@ -67,9 +76,10 @@ class VehicleNode(Node):
         self.odom_pub = self.create_publisher(Odometry, topics.odom_topic(self.vehicle), lockstep)
         self.path_pub = self.create_publisher(Path, topics.path_topic(self.vehicle),
                                               topics.latched_qos())
-        self.step_sub = self.create_subscription(Step, topics.STEP, self.on_step, lockstep)
+        self.step_sub = self.create_subscription(Step, topics.STEP, self.on_step, lockstep,
+                                                 raw=True)
         self.inbox_sub = self.create_subscription(Delivery, topics.inbox_topic(self.vehicle),
-                                                  self.on_delivery, lockstep)
+                                                  self.on_delivery, lockstep, raw=True)
         self.path_pub.publish(path_msg(setup.desired_path, 0.0))
         # relay + recorder read packets and statuses; the clock and the recorder the ready Ack
         self.readers = 1 + int(recorder)
@@ -78,14 +88,31 @@ class VehicleNode(Node):
                        (f"a {topics.STEP} writer", self.step_sub.get_publisher_count, 1),
                        ("an inbox writer", self.inbox_sub.get_publisher_count, 1)]
 
-    def on_step(self, msg: Step) -> None:
+    def reject(self, reason: str) -> None:
+        self.runtime.logic.reject(reason)
+
+    def on_step(self, data: bytes) -> None:
+        msg = open_signed(data, Step, self.run_key)
+        if msg is None:
+            return self.reject("bad_mac")
+        if not self.valid_step(msg):
+            return self.reject("invalid_step")
         self.pending = msg
         self.try_step()
 
-    def on_delivery(self, msg: Delivery) -> None:
-        if msg.step in self.inbox or (self.pending is not None and msg.step < self.pending.step):
-            self.runtime.logic.reject("stale_delivery")
-            return
+    def valid_step(self, msg: Step) -> bool:
+        """The next step, of this run's vehicles, with one inbox count each."""
+        return (msg.step == self.done + 1 and msg.step <= self.setup.last_step
+                and tuple(msg.vehicles) == self.setup.names
+                and len(msg.inbox_counts) == len(self.setup.names))
+
+    def on_delivery(self, data: bytes) -> None:
+        msg = open_signed(data, Delivery, self.run_key)
+        if msg is None:
+            return self.reject("bad_mac")
+        if msg.step in self.inbox or msg.step <= self.done \
+                or msg.step > min(self.done + 1, self.setup.last_step):
+            return self.reject("stale_delivery")
         self.inbox[msg.step] = list(msg.packets)
         self.try_step()
 
@@ -94,25 +121,38 @@ class VehicleNode(Node):
         step = self.pending
         if step is None:
             return
-        expected = step.inbox_counts[step.vehicles.index(self.vehicle)]
+        expected = step.inbox_counts[self.setup.names.index(self.vehicle)]
         delivered = self.inbox.get(step.step, [])
         if len(delivered) < expected:
             return          # the relay's Delivery for this step is still on its way
-        self.pending = None
+        self.pending, self.done = None, step.step
         self.inbox.pop(step.step, None)
-        sent, status = self.runtime.step(step.step, self.packets_of(delivered))
+        sent, status = self.runtime.step(step.step, self.packets_of(delivered, step.step))
         for p in sent:
-            self.packets_pub.publish(packet_to_msg(p, step.step))
-        self.status_pub.publish(status_to_msg(status, self.vehicle))     # step k is done
+            m = packet_to_msg(p, step.step)
+            sign_packet(m, p, self.own_key)
+            self.packets_pub.publish(m)
+        # step k is done
+        self.status_pub.publish(sign(status_to_msg(status, self.vehicle), self.run_key))
         if step.step % self.odom_every == 0:
             self.odom_pub.publish(odometry_from_status(status, self.vehicle))
 
-    def packets_of(self, messages: list) -> list:
-        """The delivered messages as packets; a malformed one is rejected and counted."""
+    def packets_of(self, messages: list, step: int) -> list:
+        """The delivered packets that are authentic and were sent before `step`; the others
+        are refused and counted (the logic then applies its own rules to the rest)."""
         packets = []
         for m in messages:
             try:
-                packets.append(msg_to_packet(m, self.dt))
+                p = msg_to_packet(m, self.dt)
             except (ValueError, TypeError):
-                self.runtime.logic.reject("malformed")
+                self.reject("malformed")
+                continue
+            sender = self.setup.names[p.sender] if 0 <= p.sender < len(self.setup.names) \
+                else None
+            if not packet_is_authentic(m, p, self.setup.keys.sender_key(sender)):
+                self.reject("bad_mac")
+            elif not 0 <= m.step < step:
+                self.reject("stale_packet")
+            else:
+                packets.append(p)
         return packets

@@ -6,6 +6,7 @@ uint8 ABORTED=2          # the run was stopped early (see reason)
 uint8 STOPPED=3          # the run was ended on purpose at a divergence: steps up to last_step
                          # are complete (see reason)
 
+uint8[8] mac             # HMAC-SHA256 (run key), truncated: over the serialized fields after it
 uint8 state              # RUNNING, DONE, ABORTED or STOPPED
 int64 last_step          # last step completed
 string reason            # human-readable reason (empty when RUNNING or DONE)

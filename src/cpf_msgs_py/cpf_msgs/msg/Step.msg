@@ -1,5 +1,6 @@
 # Lockstep: clock -> all participants. Starts step k.
 
+uint8[8] mac             # HMAC-SHA256 (run key), truncated: over the serialized fields after it
 int64 step               # step index k
 float64 t                # sim time t_k of the start of the step (s)
 string[] vehicles        # vehicle names, the order of inbox_counts

@@ -1,6 +1,7 @@
 # State of one vehicle after a step's trigger decision, published every step.
 # Counters (tx, echoes, rx, rx_rejected) are cumulative since the start of the run.
 
+uint8[8] mac             # HMAC-SHA256 (run key), truncated: over the serialized fields after it
 std_msgs/Header header  # stamp = sim time t = step * dt (rounded to ns)
 int64 step                # lockstep step k
 int32 vehicle             # vehicle index i

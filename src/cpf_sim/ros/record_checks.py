@@ -1,0 +1,68 @@
+"""Which recorded messages are genuine: the recorder's share of the run's rules.
+
+Signed control topics must carry the run key's tag, packets must pass the packets' acceptance
+rule (`cpf_msgs_py.acceptance`, without the relay's step check), and a message the topic has
+already carried is a replay. The recorder files the others under `/cpf/rejected/<reason>...`,
+so the run's own topics, which the analysis reads, hold only genuine messages.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+from cpf_msgs.msg import CoordinationPacket
+from rclpy.serialization import deserialize_message
+
+from cpf_coordination.auth import KeySet
+from cpf_msgs_py import topics
+from cpf_msgs_py.acceptance import PacketAcceptance
+from cpf_msgs_py.signing import MAC_SLICE, is_signed
+
+__all__ = ["RecordingChecks"]
+
+
+class RecordingChecks:
+    """The per-topic checks of one run (no checks without its keys)."""
+
+    def __init__(self, names: list[str], dt: float, keys: KeySet | None):
+        self.keys = keys
+        self.signed = {topics.STEP, topics.ACK, topics.CONTROL, topics.SCENARIO,
+                       topics.RELAY_STATS}
+        for n in names:
+            self.signed |= {topics.status_topic(n), topics.inbox_topic(n)}
+        self.packet_topics = {topics.packets_topic(n): n for n in names}
+        self.acceptance = PacketAcceptance(names, dt, keys)
+        self.seen: dict[str, set[bytes]] = {}
+        self.rejected: dict[str, int] = {}
+
+    def checker(self, topic: str) -> Callable[[bytes], str] | None:
+        """A function of a message's bytes: '' for a genuine one, else why not."""
+        if self.keys is None:
+            return None
+        if topic in self.signed:
+            return lambda data: self._count(self._signed(topic, data))
+        vehicle = self.packet_topics.get(topic)
+        if vehicle is not None:
+            return lambda data: self._count(self._packet(vehicle, data))
+        return None
+
+    def _count(self, reason: str) -> str:
+        if reason:
+            self.rejected[reason] = self.rejected.get(reason, 0) + 1
+        return reason
+
+    def _signed(self, topic: str, data: bytes) -> str:
+        if not is_signed(data, self.keys.run):
+            return "bad_mac"
+        mac = bytes(data[MAC_SLICE])
+        seen = self.seen.setdefault(topic, set())
+        if mac in seen:
+            return "replay"
+        seen.add(mac)
+        return ""
+
+    def _packet(self, vehicle: str, data: bytes) -> str:
+        try:
+            msg = deserialize_message(data, CoordinationPacket)
+        except Exception:
+            return "malformed"
+        return self.acceptance.refusal(vehicle, msg)[0]
