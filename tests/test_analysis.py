@@ -18,7 +18,7 @@ from cpf_sim.analysis import (
 from cpf_sim.series import COUNTER_FIELDS, PACKET_DTYPE, SCALAR_FIELDS, RunSeries
 
 SPEC_TOP = ["scenario", "mode", "seed", "t_final", "dt", "wall_s", "rtf", "tx_total",
-            "echo_total", "lost_total", "trigger_policy", "bound_applies",
+            "echo_total", "lost_total", "rejected", "trigger_policy", "bound_applies",
             "estimate_bound_violations", "estimate_bound_violations_post_reset",
             "estimate_bound_violations_after_loss", "neighbour_estimate_error_max",
             "neighbour_bound_violations", "neighbour_bound_violations_post_reset",

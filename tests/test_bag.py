@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from cpf_msgs.msg import RunControl, Step, VehicleStatus
+from cpf_msgs.msg import RunControl, Scenario, Step, VehicleStatus
 from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
 from rclpy.serialization import deserialize_message, serialize_message
@@ -343,7 +343,8 @@ def write_run(directory, statuses, control=None, scenario=True):
             t += NS // 10
 
         if scenario:
-            write(topics.SCENARIO, STRING, string(yaml.safe_dump(SHORT_RUN.data)))
+            write(topics.SCENARIO, "cpf_msgs/msg/Scenario",
+                  Scenario(yaml=yaml.safe_dump(SHORT_RUN.data)))
         for k in range(SHORT_RUN.n_steps):
             write(topics.STEP, "cpf_msgs/msg/Step", Step(step=k))
             for name, index, step in statuses:

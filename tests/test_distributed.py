@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cpf_coordination.auth import KeySet
+from cpf_sim.keys import write_keys
 from cpf_sim.recording.info import bag_info
 from cpf_sim.recording.reader import decode, iter_messages
 from cpf_sim.runner import run_inprocess
@@ -166,7 +168,8 @@ def test_clock_names_a_silent_participant_after_its_timeout(spawn, tmp_path):
     scenario = load_scenario(ROOT / "scenarios/paper_auv3.yaml", t_final=400)
     file = tmp_path / "scenario.yaml"
     file.write_text(yaml.safe_dump(scenario.data, sort_keys=False))
-    common = ["--ros-args", "-p", f"scenario_file:={file}",
+    keys = write_keys(tmp_path / "keys.json", KeySet.generate(scenario.names))
+    common = ["--ros-args", "-p", f"scenario_file:={file}", "-p", f"keys_file:={keys}",
               "-p", f"base_dir:={ROOT / 'scenarios'}", "-p", "recorder:=false"]
     spawn(["-m", "cpf_sim.ros.relay", *common])
     vehicles = {n: spawn(["-m", "cpf_sim.ros.vehicle", *common, "-r", f"__ns:=/{n}",
@@ -240,10 +243,12 @@ def test_stray_packets_are_rejected_counted_and_change_nothing(run_dir):
     finally:
         stop(rogues + [proc])
     assert proc.returncode == 0, err
-    stray = [decode("cpf_msgs/msg/CoordinationPacket", data) for _, _, _, data in
-             iter_messages(run_dir / "recording", ["/auv1/packets"])]
-    stray = [m for m in stray if m.sender != 0 or m.kind == 7]
-    assert {m.kind for m in stray} == {0, 7}, "the recording holds what was on the wire"
+    # the recording holds what was on the wire: the refused packets filed apart, by reason
+    filed = {topic: decode(kind, data) for topic, kind, _, data in
+             iter_messages(run_dir / "recording") if topic.startswith("/cpf/rejected/")}
+    assert {t.split("/")[3] for t in filed} == {"unknown_sender", "malformed"}
+    assert all(t.endswith("/auv1/packets") for t in filed)
+    assert {m.kind for m in filed.values()} == {0, 7}
     stats = [decode("cpf_msgs/msg/RelayStats", data) for _, _, _, data in
              iter_messages(run_dir / "recording", ["/relay/stats"])]
     # each rogue publishes for 8 s of the run's 15 (at 5 Hz); discovery may take seconds of it

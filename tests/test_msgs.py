@@ -11,7 +11,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from cpf_msgs.msg import Ack, CoordinationPacket, RelayStats, RunControl, Step  # noqa: E402
+from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RelayStats, RunControl, Scenario, Step  # noqa: E402  # noqa: E402
 from cpf_msgs.msg import VehicleStatus as VehicleStatusMsg  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 
@@ -221,23 +221,29 @@ def test_message_definitions():
         (0, 1, -1)
     assert (RunControl.RUNNING, RunControl.DONE, RunControl.ABORTED) == (0, 1, 2)
     assert list(CoordinationPacket.get_fields_and_field_types()) == [
-        "header", "step", "sender", "receiver", "sequence", "kind", "gamma", "gamma_dot",
-        "v_r", "v_tilde", "omega_bar", "echoed_delay", "data_stamp"]
+        "mac", "header", "step", "sender", "receiver", "sequence", "kind", "gamma",
+        "gamma_dot", "v_r", "v_tilde", "omega_bar", "echoed_delay", "data_stamp"]
     assert list(Step.get_fields_and_field_types().items()) == [
-        ("step", "int64"), ("t", "double"), ("vehicles", "sequence<string>"),
-        ("inbox_counts", "sequence<uint32>")]
+        ("mac", "uint8[8]"), ("step", "int64"), ("t", "double"),
+        ("vehicles", "sequence<string>"), ("inbox_counts", "sequence<uint32>")]
     assert list(Ack.get_fields_and_field_types().items()) == [
-        ("step", "int64"), ("participant", "string"), ("sent", "uint32"),
+        ("mac", "uint8[8]"), ("step", "int64"), ("participant", "string"), ("sent", "uint32"),
         ("vehicles", "sequence<string>"), ("deliveries", "sequence<uint32>"),
         ("diverged_at", "double"), ("divergence_cause", "string")]
     assert list(RunControl.get_fields_and_field_types().items()) == [
-        ("state", "uint8"), ("last_step", "int64"), ("reason", "string")]
+        ("mac", "uint8[8]"), ("state", "uint8"), ("last_step", "int64"), ("reason", "string")]
+    assert list(Scenario.get_fields_and_field_types().items()) == [
+        ("mac", "uint8[8]"), ("yaml", "string")]
+    assert list(Delivery.get_fields_and_field_types().items()) == [
+        ("mac", "uint8[8]"), ("step", "int64"),
+        ("packets", "sequence<cpf_msgs/CoordinationPacket>")]
     assert list(RelayStats.get_fields_and_field_types()) == [
-        "header", "step", "received", "delivered", "lost", "rejected", "in_flight",
-        "waiting_for"]
+        "mac", "header", "step", "received", "delivered", "lost", "rejected",
+        "rejected_bad_mac", "rejected_replay", "rejected_stale", "rejected_malformed",
+        "rejected_unknown_sender", "in_flight", "waiting_for"]
     fields = VehicleStatusMsg.get_fields_and_field_types()
     assert list(fields) == [
-        "header", "step", "vehicle", "name", "gamma", "gamma_dot", "v_tilde", "omega_bar",
+        "mac", "header", "step", "vehicle", "name", "gamma", "gamma_dot", "v_tilde", "omega_bar",
         "position", "desired", "orientation", "linear_velocity", "angular_velocity",
         "pf_error", "tracking_error", "lyapunov", "trigger_index", "estimate_error",
         "estimate_bound", "threshold", "estimate_assumption", "neighbours", "estimates",
@@ -246,7 +252,7 @@ def test_message_definitions():
     assert fields["neighbours"] == "sequence<int32>" and fields["tx"] == "uint64"
     # every field is commented in the .msg files (comments show in `ros2 interface show`)
     for name in ("CoordinationPacket", "VehicleStatus", "Step", "Ack", "RunControl",
-                 "RelayStats"):
+                 "RelayStats", "Delivery", "Scenario"):
         for line in find_msg_file(f"cpf_msgs/msg/{name}").read_text().splitlines():
             if line.strip() and not line.lstrip().startswith("#"):
                 assert "#" in line, f"{name}.msg: uncommented field {line!r}"
@@ -407,8 +413,10 @@ def test_yaml_nested_and_arrays():
           y: -2.5
           z: 4.0
         """)
-    s = Step(step=7, t=0.35, vehicles=["auv1", "auv2"], inbox_counts=[0, 2])
-    assert message_to_yaml(s) == textwrap.dedent("""\
+    s = Step(mac=[1, 2, 3, 4, 5, 6, 7, 255], step=7, t=0.35, vehicles=["auv1", "auv2"],
+             inbox_counts=[0, 2])
+    mac_block = "mac:\n" + "".join(f"- {b}\n" for b in (1, 2, 3, 4, 5, 6, 7, 255))
+    assert message_to_yaml(s) == mac_block + textwrap.dedent("""\
         step: 7
         t: 0.35
         vehicles:
@@ -420,27 +428,32 @@ def test_yaml_nested_and_arrays():
         """)
     # rosidl names float64 'double' (IDL), and ros2cli prints that name
     assert message_to_yaml(s, no_arr=True) == textwrap.dedent("""\
+        mac: '<array type: uint8[8]>'
         step: 7
         t: 0.35
         vehicles: '<sequence type: string, length: 2>'
         inbox_counts: '<sequence type: uint32, length: 2>'
         """)
     assert message_to_yaml(s, flow_style=True) == \
-        "step: 7\nt: 0.35\nvehicles: [auv1, auv2]\ninbox_counts: [0, 2]\n"
-    assert message_to_csv(s) == "7,0.35,auv1,auv2,0,2"
+        "mac: [1, 2, 3, 4, 5, 6, 7, 255]\nstep: 7\nt: 0.35\nvehicles: [auv1, auv2]\n" \
+        "inbox_counts: [0, 2]\n"
+    assert message_to_csv(s) == "1,2,3,4,5,6,7,255,7,0.35,auv1,auv2,0,2"
     assert message_to_csv(s, no_arr=True) == \
-        "7,0.35,<sequence type: string, length: 2>,<sequence type: uint32, length: 2>"
+        "<array type: uint8[8]>,7,0.35,<sequence type: string, length: 2>," \
+        "<sequence type: uint32, length: 2>"
+    zero_mac = "mac:\n" + "- 0\n" * 8
     r = RunControl(state=RunControl.ABORTED, last_step=41, reason="vehicle auv2 died")
-    assert message_to_yaml(r) == "state: 2\nlast_step: 41\nreason: vehicle auv2 died\n"
+    assert message_to_yaml(r) == zero_mac + "state: 2\nlast_step: 41\nreason: vehicle auv2 died\n"
     assert message_to_yaml(r, no_str=True) == \
-        "state: 2\nlast_step: 41\nreason: '<string length: <17>>'\n"
+        zero_mac + "state: 2\nlast_step: 41\nreason: '<string length: <17>>'\n"
     assert message_to_yaml(r, truncate_length=7) == \
-        "state: 2\nlast_step: 41\nreason: vehicle...\n"
+        "mac:\n" + "- 0\n" * 7 + "- '...'\n" + "state: 2\nlast_step: 41\nreason: vehicle...\n"
     a = Ack(step=-1, participant="relay", sent=0, vehicles=[], deliveries=[],
             diverged_at=math.nan)
-    assert message_to_yaml(a) == ("step: -1\nparticipant: relay\nsent: 0\nvehicles: []\n"
-                                  "deliveries: []\ndiverged_at: .nan\ndivergence_cause: ''\n")
-    assert message_to_csv(a) == "-1,relay,0,,,nan,"
+    assert message_to_yaml(a) == zero_mac + (
+        "step: -1\nparticipant: relay\nsent: 0\nvehicles: []\n"
+        "deliveries: []\ndiverged_at: .nan\ndivergence_cause: ''\n")
+    assert message_to_csv(a) == "0,0,0,0,0,0,0,0,-1,relay,0,,,nan,"
 
 
 def test_yaml_fixed_arrays_and_truncation():

@@ -15,9 +15,12 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from cpf_msgs_py import topics
+from cpf_msgs_py.signing import open_signed, sign
 from cpf_sim.ros import rclpy_internals
 from cpf_sim.ros.participant import ReadinessGate, Requirement, RunEnd
 from cpf_sim.ros.runtime import LeanLoop, drain
+
+KEY = bytes(range(32))
 
 
 @pytest.fixture
@@ -74,10 +77,10 @@ def test_readiness_gate_announces_once_when_every_requirement_is_met(context):
     node = Node("gate_node", context=context, start_parameter_services=False)
     listener = Node("gate_listener", context=context, start_parameter_services=False)
     acks = []
-    listener.create_subscription(Ack, topics.ACK, acks.append, topics.lockstep_qos())
+    listener.create_subscription(Ack, topics.ACK, acks.append, topics.lockstep_qos(), raw=True)
     switch = {"on": False}
     gate = ReadinessGate(node, "auv7", [Requirement("the switch", lambda: switch["on"], 1)],
-                         ack_readers=1)
+                         run_key=KEY, ack_readers=1)
     loop = LeanLoop([node, listener])
     spin_until(loop, lambda: False, seconds=0.5)
     assert not gate.ready and acks == []                    # the switch is off
@@ -85,15 +88,24 @@ def test_readiness_gate_announces_once_when_every_requirement_is_met(context):
     assert spin_until(loop, lambda: len(acks) == 1)
     spin_until(loop, lambda: False, seconds=0.3)
     assert gate.ready and len(acks) == 1
-    assert (acks[0].step, acks[0].participant) == (topics.READY_STEP, "auv7")
+    ack = open_signed(acks[0], Ack, KEY)                    # signed with the run key
+    assert ack is not None and open_signed(acks[0], Ack, b"k" * 32) is None
+    assert (ack.step, ack.participant) == (topics.READY_STEP, "auv7")
 
 
 def test_run_end_follows_the_latched_run_state(context):
     clock = Node("end_clock", context=context, start_parameter_services=False)
     node = Node("end_node", context=context, start_parameter_services=False)
     control = clock.create_publisher(RunControl, topics.CONTROL, topics.latched_qos())
-    control.publish(RunControl(state=RunControl.DONE, last_step=9))   # before it subscribes
-    end = RunEnd(node)
+    end = RunEnd(node, KEY)
     loop = LeanLoop([clock, node])
+    assert spin_until(loop, lambda: control.get_subscription_count() == 1)
+    control.publish(RunControl(state=RunControl.DONE, last_step=9))   # unsigned: a forgery
+    assert spin_until(loop, lambda: end.rejected == 1)
     assert end.exit_status() is None
+    control.publish(sign(RunControl(state=RunControl.DONE, last_step=9), KEY))
     assert spin_until(loop, lambda: end.exit_status() == 0)
+    late = Node("end_late", context=context, start_parameter_services=False)
+    late_end = RunEnd(late, KEY)                          # latched: a late joiner sees it too
+    loop = LeanLoop([clock, late])
+    assert spin_until(loop, lambda: late_end.exit_status() == 0) and late_end.rejected == 0

@@ -54,7 +54,7 @@ BAD = [
     ("t_final_not_multiple_of_dt", RING, _set(["t_final"], 120.01),
      "t_final", "120.01", "a whole multiple of dt = 0.02"),
     ("typo_top_level", RING, lambda d: d.update(widows=d.pop("windows")),
-     "widows", "{'settle'", "no such key here"),
+     "widows", "{'recover'", "no such key here"),
     ("typo_in_section", RING, lambda d: d["communication"].update(estimater="last_rate"),
      "communication.estimater", "'last_rate'",
      "no such key here (known keys: c, c_dot, estimator, trigger)"),
@@ -268,6 +268,6 @@ def test_main_refuses_a_run_folder_that_holds_something(tmp_path, capsys):
     out.mkdir()
     (out / "summary.json").write_text("{}")
     assert run.main([str(RING), "--mode", "inprocess", "--t-final", "0.2", "--out", str(out)]) == 2
-    assert "already exists and is not an empty folder" in capsys.readouterr().err
+    assert "already holds something (a run never overwrites another)" in capsys.readouterr().err
     assert [p.name for p in out.iterdir()] == ["summary.json"]      # nothing was touched
     assert (out / "summary.json").read_text() == "{}"

@@ -118,10 +118,10 @@ def test_topic_echo_once_prints_the_published_values(graph):
 
 def test_topic_echo_errors_are_clear(graph):
     r = run_cli("topic", "echo", "/cpf_test/nothing", "--timeout", "1", env=graph)
-    assert r.returncode == 1
+    assert r.returncode == 2
     assert "Could not determine the type for the passed topic '/cpf_test/nothing'" in r.stderr
     r = run_cli("topic", "echo", "/cpf_test/chatter", "no_such_pkg/msg/Thing", env=graph)
-    assert r.returncode == 1 and "no_such_pkg/msg/Thing" in r.stderr
+    assert r.returncode == 2 and "no_such_pkg/msg/Thing" in r.stderr
     assert "Traceback" not in r.stderr
 
 
@@ -139,7 +139,7 @@ def test_topic_info_counts_publishers_and_subscribers(graph):
     nodes = Counter(re.findall(r"^Node name: (\S+)$", r.stdout, re.M))
     assert nodes == {"talker": 1, "echoer": 3, "listener": 1}
     r = run_cli("topic", "info", "/cpf_test/nothing", env=graph)
-    assert r.returncode == 1 and "Unknown topic '/cpf_test/nothing'" in r.stderr
+    assert r.returncode == 2 and "Unknown topic '/cpf_test/nothing'" in r.stderr
 
 
 def test_topic_bw_reports_the_serialized_size(graph):
@@ -157,7 +157,7 @@ def test_topic_bw_reports_the_serialized_size(graph):
     msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = 1.5, -2.0, 0.25
     n = len(serialize_message(msg))
     assert report.strip() == f"Message size mean: {n:.2f} B min: {n:.2f} B max: {n:.2f} B"
-    assert p.returncode == 2 and "Traceback" not in p.stderr.read()
+    assert p.returncode == 130 and "Traceback" not in p.stderr.read()
 
 
 def test_node_list(graph):
@@ -191,6 +191,6 @@ def test_topic_hz_reports_the_sim_time_rate(spawn, ros_domain):
     assert re.fullmatch(r"\tmin: \d+\.\d{3}s max: \d+\.\d{3}s std dev: \d+\.\d{5}s "
                         r"window: 60", stats), stats
     os.killpg(hz.pid, signal.SIGINT)
-    assert hz.wait(timeout=GUARD_S) == 2          # Ctrl-C: exit status 2, no traceback
+    assert hz.wait(timeout=GUARD_S) == 130        # Ctrl-C: exit status 130, no traceback
     err = hz.stderr.read()
     assert "Traceback" not in err and "use_sim_time is on" in err

@@ -122,15 +122,15 @@ def test_bag_info_lists_every_topic_with_the_right_counts(run_folder, capsys):
 
 def test_bag_errors_are_clear(run_folder, tmp_path, capsys):
     rc, _, err = cli_main(capsys, "bag", "info", tmp_path)
-    assert rc == 1 and err.strip() == f"not a recording: {tmp_path} (no metadata.yaml or .mcap)"
+    assert rc == 2 and err.strip() == f"not a recording: {tmp_path} (no metadata.yaml or .mcap)"
     (tmp_path / "notes.txt").write_text("hello")
     rc, _, err = cli_main(capsys, "bag", "plot", tmp_path / "notes.txt")
-    assert rc == 1 and "not a recording" in err
+    assert rc == 2 and "not a recording" in err
     rc, _, err = cli_main(capsys, "bag", "play", run_folder, "--topics", "/auv1/status",
                           "/nope")
-    assert rc == 1 and "unknown topic in --topics: /nope" in err and "/auv1/status," in err
+    assert rc == 2 and "unknown topic in --topics: /nope" in err and "/auv1/status," in err
     rc, _, err = cli_main(capsys, "bag", "play", run_folder, "--topics", "/clock", "--clock")
-    assert rc == 1 and "--clock publishes /clock itself" in err
+    assert rc == 2 and "--clock publishes /clock itself" in err
 
     # a recording cut in the middle (a killed recorder): info says what could be read,
     # plot refuses and says why
@@ -151,7 +151,7 @@ def test_bag_errors_are_clear(run_folder, tmp_path, capsys):
     assert 0 < read < total and int(m.group(2)) == total
     assert int(parse_bag_info(out)["Messages"]) == read
     rc, _, err = cli_main(capsys, "bag", "plot", cut, "--out", tmp_path / "replot")
-    assert rc == 1 and "cannot rebuild the run" in err and f"read {read} messages" in err
+    assert rc == 2 and "cannot rebuild the run" in err and f"read {read} messages" in err
 
 
 def test_bag_plot_reproduces_the_runs_summary(run_folder, tmp_path, capsys):

@@ -14,11 +14,14 @@ from dataclasses import dataclass, field
 from .packets import Kind, Packet
 from .wire import MAC_BYTES, encode
 
-__all__ = ["TAG_BYTES", "KEY_BYTES", "KeySet", "tag", "verify", "packet_tag",
+__all__ = ["TAG_BYTES", "KEY_BYTES", "REJECTION_REASONS", "KeySet", "tag", "verify", "packet_tag",
            "verify_packet", "ReplayWindow"]
 
 TAG_BYTES = MAC_BYTES          # 8 bytes: 2^-64 forgery probability per message
 KEY_BYTES = 32
+# why a packet is refused, in the order the acceptance rule checks them (the relay, the
+# recorder and the analysis count them so)
+REJECTION_REASONS = ("malformed", "unknown_sender", "bad_mac", "replay", "stale")
 
 
 def tag(key: bytes, data: bytes) -> bytes:

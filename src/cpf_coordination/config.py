@@ -7,6 +7,7 @@ keys nobody read (a typo in a key is an error, not a silently ignored setting).
 from __future__ import annotations
 
 import math
+import reprlib
 from typing import Any, Iterable, Sequence
 
 import numpy as np
@@ -14,14 +15,28 @@ import numpy as np
 _MISSING = object()
 
 
+_SHORT = reprlib.Repr()
+_SHORT.maxlevel, _SHORT.maxdict, _SHORT.maxlist, _SHORT.maxtuple = 2, 4, 4, 4
+_SHORT.maxset, _SHORT.maxstring, _SHORT.maxother = 4, 60, 60
+SHOWN = 80                      # an error quotes at most this many characters of a value
+
+
+def shown(value: Any) -> str:
+    """A value as an error quotes it: bounded in size and in the work to make it (a huge or
+    self-referencing structure is abbreviated, never expanded)."""
+    text = _SHORT.repr(value)
+    return text if len(text) <= SHOWN else text[:SHOWN - 3] + "..."
+
+
 class ConfigError(ValueError):
-    """A configuration value is missing, malformed or out of range."""
+    """A configuration value is missing, malformed or out of range (one line)."""
 
     def __init__(self, file: str | None, key: str, value: Any, expected: str):
         self.file, self.key, self.value, self.expected = file, key, value, expected
         where = f"{file}: " if file else ""
-        shown = "<missing>" if value is _MISSING else repr(value)
-        super().__init__(f"{where}{key or '<top level>'} = {shown}: expected {expected}")
+        text = "<missing>" if value is _MISSING else shown(value)
+        message = f"{where}{key or '<top level>'} = {text}: expected {expected}"
+        super().__init__(" ".join(message.split()))          # one line, whatever the parts
 
 
 class Section:
@@ -29,7 +44,9 @@ class Section:
 
     def __init__(self, data: Any, key: str = "", file: str | None = None):
         if not isinstance(data, dict):
-            raise ConfigError(file, key, data, "a mapping")
+            # a whole file that is not a mapping: say what it is, never quote its contents
+            shown_value = data if key else f"<{type(data).__name__}>"
+            raise ConfigError(file, key, shown_value, "a mapping")
         self.data, self.key, self.file = data, key, file
         self._read: set[str] = set()
 

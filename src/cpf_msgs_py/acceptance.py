@@ -5,16 +5,15 @@ step being closed. Refused packets are counted by reason, never forwarded or cou
 """
 from __future__ import annotations
 
+from cpf_coordination.auth import REJECTION_REASONS as REASONS
 from cpf_coordination.auth import KeySet, ReplayWindow
 from cpf_coordination.packets import Packet
+from cpf_coordination.wire import encode
 
 from .convert import msg_to_packet
 from .signing import packet_is_authentic
 
 __all__ = ["REASONS", "PacketAcceptance"]
-
-# why a message is refused, in the order the rule checks them
-REASONS = ("malformed", "unknown_sender", "bad_mac", "replay", "stale")
 
 
 class PacketAcceptance:
@@ -29,7 +28,8 @@ class PacketAcceptance:
         None). `step`: the only step packets may be sent at (the relay's open step)."""
         try:
             p = msg_to_packet(msg, self.dt)
-        except (ValueError, TypeError):
+            encode(p, msg.step)         # no wire form (an id or a sequence out of range):
+        except (ValueError, TypeError):  # never signed by anyone
             return "malformed", None
         if p.sender != self.names.index(vehicle):
             return "unknown_sender", None

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from cpf_coordination.auth import packet_tag, tag, verify, verify_packet
 from cpf_coordination.packets import Packet
+from cpf_coordination.wire import WireError
 
 __all__ = ["MAC_SLICE", "sign", "is_signed", "open_signed", "sign_packet",
            "packet_is_authentic"]
@@ -59,4 +60,9 @@ def sign_packet(msg, packet: Packet, key: bytes) -> None:
 
 def packet_is_authentic(msg, packet: Packet, key: bytes | None) -> bool:
     """Whether the message's tag is its sender's tag of `packet` (False without a key)."""
-    return key is not None and verify_packet(key, packet, int(msg.step), bytes(msg.mac))
+    if key is None:
+        return False
+    try:
+        return verify_packet(key, packet, int(msg.step), bytes(msg.mac))
+    except WireError:            # a packet with no wire form was never signed
+        return False

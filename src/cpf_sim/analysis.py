@@ -131,6 +131,7 @@ def summarize(series: RunSeries, *, scenario: str, mode: str, seed: int, t_final
         "tx_total": tx_total,
         "echo_total": int(len(echo)),
         "lost_total": int(series.lost),
+        "rejected": dict(series.rejected),
         "trigger_policy": str(policy),
         "bound_applies": bool(bounded),
         **{f"estimate_bound_violations{kind}": count(v) for kind, v in own.items()},

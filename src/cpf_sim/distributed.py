@@ -46,17 +46,23 @@ class NodeProcess:
 
 def _die_with_parent(parent: int):
     """preexec_fn: the child gets SIGTERM when the launcher dies, however it dies
-    (PR_SET_PDEATHSIG), and exits at once if the launcher is already gone."""
+    (PR_SET_PDEATHSIG), exits at once if the launcher is already gone, and takes the default
+    INT/TERM dispositions unblocked (the launcher blocks them around the fork, so that an
+    interrupt cannot reach Python code in the child between fork and exec)."""
     libc = ctypes.CDLL(None, use_errno=True)
 
     def arm():
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
         if os.getppid() != parent:
             os._exit(1)
+        for sig in _INTERRUPTS:
+            signal.signal(sig, signal.SIG_DFL)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _INTERRUPTS)
     return arm
 
 
 _PR_SET_PDEATHSIG = 1
+_INTERRUPTS = {signal.SIGINT, signal.SIGTERM}
 
 
 @dataclass
@@ -72,18 +78,30 @@ class Launch:
               stdout=None) -> NodeProcess:
         log = log_dir / f"{name}.log"
         handle = open(log, "w")
-        popen = subprocess.Popen([sys.executable, *args], env=env, start_new_session=True,
-                                 stdout=stdout or handle, stderr=handle,
-                                 stdin=subprocess.DEVNULL, text=True, pass_fds=self.keep_fds,
-                                 preexec_fn=_die_with_parent(os.getpid()))
-        handle.close()
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _INTERRUPTS)
+        try:
+            popen = subprocess.Popen([sys.executable, *args], env=env, start_new_session=True,
+                                     stdout=stdout or handle, stderr=handle,
+                                     stdin=subprocess.DEVNULL, text=True,
+                                     pass_fds=self.keep_fds,
+                                     preexec_fn=_die_with_parent(os.getpid()))
+        finally:
+            handle.close()
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)   # a pending one fires here
         proc = NodeProcess(name, popen, log)
         self.procs.append(proc)
         return proc
 
     def stop(self, grace: float = 5.0, order: list[str] | None = None) -> None:
-        """Stop every process still running (those named in `order` last, in that order)."""
-        order = order or []
+        """Stop every process still running (those named in `order` last, in that order);
+        a second Ctrl-C waits until this is done, so that nothing is left running."""
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _INTERRUPTS)
+        try:
+            self._stop(grace, order or [])
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+
+    def _stop(self, grace: float, order: list[str]) -> None:
         first = [p for p in self.procs if p.name not in order]
         last = [p for name in order for p in self.procs if p.name == name]
         for group in (first, last):
@@ -148,13 +166,23 @@ def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str =
                 "-p", f"timeout:={float(timeout)}",
                 "-p", f"stop_on_divergence:={str(stop_on_divergence).lower()}",
                 "-p", f"recorder:={str(record).lower()}"), env, log_dir, stdout=subprocess.PIPE)
-            _follow_clock(clock, launch, progress)
+            _follow_clock(clock, launch, _removing_keys(keys, progress))
             code = clock.popen.wait()
             if code != 0:
                 raise RunFailed(clock.tail(5) or f"the clock exited with status {code}")
             return _wait_for_recorder(launch, out / "recording") if record else None
         finally:
             launch.stop(order=["recorder"])
+
+
+def _removing_keys(keys: RunKeys, progress):
+    """`progress`, which first removes a fresh key file: the clock steps only once every node
+    is ready, so each has read its keys, and a launcher killed from then on leaves none."""
+    def on_progress(*args):
+        keys.remove()
+        if progress:
+            progress(*args)
+    return on_progress
 
 
 def _start_nodes(launch: Launch, scenario: Scenario, files: RunFiles, recording: Path | None,

@@ -1,26 +1,45 @@
 """`scripts/run_scenario.sh`: run a scenario and leave a run folder (SPEC section 6).
 
     run_scenario.sh [SCENARIO.yaml] [--mode inprocess|distributed] [--out DIR] [--seed N]
-                    [--t-final S] [--set key=value]...
+                    [--t-final S] [--set key=value]... [--keys FILE]
 
-The scenario is loaded and validated before anything starts; a bad one is refused with an
-error naming the file, the key, the value and what was expected (exit status 2).
+Everything is checked before anything starts; bad input is refused with one line (exit 2).
+Ctrl-C or SIGTERM at any moment ends the run with one line (exit 130); a divergence with
+--stop-on-divergence exits 3. docs/architecture.md, "The run's command".
 """
-from __future__ import annotations
-
-import argparse
-import datetime as _dt
+import signal
 import sys
-import time
-from pathlib import Path
 
-import yaml
+if __name__ == "__main__":
+    # before the heavy imports: an interrupt while they run is one line too, not a traceback
+    def _interrupted_at_start(*_):
+        sys.stderr.write("\n[cpf] interrupted while starting: nothing was run\n")
+        sys.stderr.flush()
+        import os
+        os._exit(130)
 
-from cpf_coordination.config import ConfigError
+    signal.signal(signal.SIGINT, _interrupted_at_start)
+    signal.signal(signal.SIGTERM, _interrupted_at_start)
 
-from .argtypes import positive_float
-from .rundir import write_run_folder
-from .scenario import DEFAULT_SCENARIO, Scenario, load_scenario
+import argparse  # noqa: E402
+import datetime as _dt  # noqa: E402
+import os  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import yaml  # noqa: E402
+
+from cpf_coordination.config import ConfigError  # noqa: E402
+from cpf_sim.argtypes import positive_float  # noqa: E402
+from cpf_sim.rundir import write_run_folder  # noqa: E402
+from cpf_sim.scenario import DEFAULT_SCENARIO, Scenario, load_scenario  # noqa: E402
+from cpf_sim.series import bytes_needed  # noqa: E402
+
+MEMORY_SHARE = 0.5          # a run's series may take at most this share of the free memory
+
+
+class Refused(Exception):
+    """Bad input: one line, exit status 2, before anything starts."""
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -39,6 +58,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="override a scenario value by its dotted path (repeatable)")
     p.add_argument("--stop-on-divergence", action="store_true",
                    help="end the run at the first divergent step (exit status 3)")
+    p.add_argument("--keys", type=Path, metavar="FILE",
+                   help="distributed mode: pre-provisioned keys (cpf keys create) instead of a "
+                        "fresh set for this run")
     return p.parse_args(argv)
 
 
@@ -73,52 +95,149 @@ def default_out(scenario: Scenario) -> Path:
     return Path("runs") / f"{scenario.name}-{stamp}"
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
+def _free_memory() -> int:
+    """Bytes the kernel reports available (MemAvailable), else the physical memory."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def _gib(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"):
+        if abs(n) < 1024 or unit == "EiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} EiB"
+
+
+def load(args) -> Scenario:
+    """The checked scenario; Refused when it is bad or its series would not fit in memory."""
     try:
         scenario = load_scenario(args.scenario, args.overrides, seed=args.seed,
                                  t_final=args.t_final)
     except ConfigError as exc:
-        print(f"[cpf] scenario refused: {exc}", file=sys.stderr)
+        raise Refused(f"scenario refused: {exc}") from None
+    need = bytes_needed(len(scenario.names), scenario.n_steps, len(scenario.graph.edges))
+    free = _free_memory()
+    if need > MEMORY_SHARE * free:
+        raise Refused(f"scenario refused: t_final = {scenario.t_final:g} s at dt = "
+                      f"{scenario.dt:g} s is {scenario.n_steps:.4g} steps: its series need "
+                      f"{_gib(need)}, more than half of the {_gib(free)} free: expected a "
+                      "shorter run")
+    return scenario
+
+
+def claim_run_folder(out: Path) -> None:
+    """Create the run folder, or take an empty one, exclusively: a second run on the same
+    folder is refused even when both start at the same instant (O_EXCL on `.cpf-run`)."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        if any(p.name != ".cpf-run" for p in out.iterdir()):
+            raise Refused(f"run folder refused: {out} already holds something (a run never "
+                          "overwrites another): choose another --out or remove it")
+        fd = os.open(out / ".cpf-run", os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+    except FileExistsError:
+        raise Refused(f"run folder refused: another run is using {out}") from None
+    except OSError as exc:
+        raise Refused(f"run folder refused: cannot write {out} ({exc.strerror})") from None
+    with os.fdopen(fd, "w") as f:
+        f.write(f"{os.getpid()}\n")
+
+
+def main(argv=None) -> int:
+    for sig in (signal.SIGINT, signal.SIGTERM):       # both: KeyboardInterrupt, one message
+        signal.signal(sig, signal.default_int_handler)
+    args = parse_args(argv)
+    stage = {"name": "starting", "out": None, "mode": args.mode}
+    try:
+        scenario = load(args)
+        out = args.out or default_out(scenario)
+        claim_run_folder(out)
+        stage["out"] = out
+        try:
+            (out / "scenario.yaml").write_text(yaml.safe_dump(scenario.data, sort_keys=False))
+        except OSError as exc:
+            raise Refused(f"run folder refused: cannot write {out} ({exc.strerror})") from None
+        print(f"[cpf] {scenario.name}: {len(scenario.specs)} agents, {scenario.n_steps} steps, "
+              f"mode {args.mode}, seed {scenario.seed} -> {out}", file=sys.stderr)
+        return run(args, scenario, out, stage)
+    except Refused as exc:
+        print(f"[cpf] {exc}", file=sys.stderr)
         return 2
-    out = args.out or default_out(scenario)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        print(f"[cpf] run folder refused: {out} already exists and is not an empty folder "
-              "(a run never overwrites another): choose another --out or remove it",
-              file=sys.stderr)
-        return 2
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "scenario.yaml").write_text(yaml.safe_dump(scenario.data, sort_keys=False))
-    print(f"[cpf] {scenario.name}: {len(scenario.specs)} agents, {scenario.n_steps} steps, "
-          f"mode {args.mode}, seed {scenario.seed} -> {out}", file=sys.stderr)
+    except KeyboardInterrupt:
+        # every process of the run is stopped by now (the launcher's `finally`): say so and
+        # leave at once, so that nothing in the interpreter's shutdown can raise again
+        print(f"\n[cpf] {interrupted(stage)}", file=sys.stderr, flush=True)
+        os._exit(130)
+
+
+def run(args, scenario: Scenario, out: Path, stage: dict) -> int:
     started = time.perf_counter()
+    stage["name"] = "running"
     if args.mode == "inprocess":
-        from .runner import run_inprocess
+        from cpf_sim.runner import run_inprocess
         series, wall = run_inprocess(scenario, ProgressLine(scenario),
                                      stop_on_divergence=args.stop_on_divergence)
+        stage["name"] = "writing"
         summary = write_run_folder(out, scenario, series, args.mode, wall)
     else:
-        from .distributed import RunFailed, run_distributed
-        from .recording.rebuild import analyze_recording
-        try:
-            recording = run_distributed(scenario, out, ProgressLine(scenario), mode=args.clock,
-                                        rate=args.rate,
-                                        stop_on_divergence=args.stop_on_divergence)
-        except RunFailed as exc:
-            print(f"\n[cpf] run failed: {exc}", file=sys.stderr)
+        summary = run_distributed_mode(args, scenario, out, stage)
+        if summary is None:
             return 1
-        except KeyboardInterrupt:
-            # every node got the SIGINT too and run_distributed has stopped them; the
-            # recorder finished its file
-            print(f"\n[cpf] interrupted; every node stopped. The recording so far is in "
-                  f"{out / 'recording'} (scripts/cpf bag info {out / 'recording'})",
-                  file=sys.stderr)
-            return 130
-        # the summary and figures come from the recording, exactly as `cpf bag plot` does
-        summary = analyze_recording(recording, out)
     if summary["steps"] < scenario.n_steps:
         print(file=sys.stderr)                   # the progress line stopped short of the end
     return report_end(summary, out, time.perf_counter() - started, args.stop_on_divergence)
+
+
+def run_distributed_mode(args, scenario: Scenario, out: Path, stage: dict) -> dict | None:
+    """The nodes, then the run folder from the recording (exactly as `cpf bag plot`); None
+    when the run failed (the message printed, and what was recorded summarised)."""
+    # the launcher and the recording reader: only this mode needs them
+    from cpf_sim.distributed import RunFailed, run_distributed
+    from cpf_sim.recording import RecordingError
+    from cpf_sim.recording.rebuild import analyze_recording
+    try:
+        recording = run_distributed(scenario, out, ProgressLine(scenario), mode=args.clock,
+                                    rate=args.rate, stop_on_divergence=args.stop_on_divergence,
+                                    keys_file=args.keys)
+    except ConfigError as exc:
+        raise Refused(f"keys refused: {exc}") from None
+    except RunFailed as exc:
+        print(f"\n[cpf] run failed: {exc}", file=sys.stderr)
+        try:                       # what was recorded, said to be incomplete in summary.json
+            analyze_recording(out / "recording", out, allow_incomplete=True)
+            print(f"[cpf] summary.json holds what the recording holds (incomplete) in {out}",
+                  file=sys.stderr)
+        except (RecordingError, OSError, ValueError):
+            pass
+        return None
+    stage["name"] = "analysing"
+    print(f"[cpf] every node stopped; writing the run folder from {recording}", file=sys.stderr,
+          flush=True)
+    return analyze_recording(recording, out)
+
+
+def interrupted(stage: dict) -> str:
+    """The one line of an interrupt: what was stopped, and a recording only if one exists."""
+    out = stage["out"]
+    recording = out / "recording" if out is not None else None
+    exists = recording is not None and recording.is_dir() and any(
+        p.suffix == ".mcap" for p in recording.iterdir())
+    if stage["name"] == "analysing" and exists:
+        return (f"interrupted while writing the run folder; the recording {recording} is "
+                f"complete: scripts/cpf bag plot {recording} --out {out} writes the rest")
+    if exists:
+        return (f"interrupted; every node stopped. The recording so far is in {recording} "
+                f"(scripts/cpf bag info {recording})")
+    if stage["name"] == "starting":
+        return "interrupted while starting: nothing was run"
+    if stage["mode"] == "inprocess":
+        return f"interrupted; nothing was written to {out}"
+    return f"interrupted; every node stopped, nothing was recorded ({out})"
 
 
 def report_end(summary: dict, out: Path, wall: float, stop_on_divergence: bool) -> int:

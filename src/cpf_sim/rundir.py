@@ -17,8 +17,10 @@ __all__ = ["write_run_folder"]
 
 
 def write_run_folder(out: Path, scenario: Scenario, series: RunSeries, mode: str,
-                     wall: float) -> dict:
-    """summary.json, series.npz and the figures, all from the series; returns the summary."""
+                     wall: float, recording: dict | None = None) -> dict:
+    """summary.json, series.npz and the figures, all from the series; returns the summary.
+    `recording`: what a distributed run's recording holds (complete, what is missing, the
+    messages the recorder filed apart), summary.json's `recording` (null in-process)."""
     # matplotlib takes ~0.5 s to import: only when figures are written, not for
     # `cpf-run --help` or a refused scenario
     from .plots import write_figures
@@ -28,6 +30,7 @@ def write_run_folder(out: Path, scenario: Scenario, series: RunSeries, mode: str
                         offsets=scenario.offsets, windows=scenario.windows, wall_s=wall,
                         policy=scenario.trigger_policy.name,
                         bounded=scenario.trigger_policy.bounded, limits=scenario.divergence)
+    summary["recording"] = recording
     write_summary(out / "summary.json", summary)
     series.save(out / "series.npz")
     write_figures(series, out, edges=list(scenario.graph.edges), offsets=scenario.offsets,

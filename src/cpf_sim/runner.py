@@ -12,6 +12,8 @@ from typing import Callable
 
 import numpy as np
 
+from cpf_coordination.auth import REJECTION_REASONS
+
 from .divergence import DivergenceMonitor
 from .scenario import Scenario
 from .series import RunSeries, SeriesBuilder
@@ -58,4 +60,12 @@ def run_inprocess(scenario: Scenario, progress: Progress | None = None,
             steps = k + 1
             break
     builder.lost = relay.counters.lost
+    builder.rejected = rejections(relay.counters.rejected)
     return builder.finish(steps), time.perf_counter() - start
+
+
+def rejections(not_neighbour: int, **by_reason: int) -> dict[str, int]:
+    """Packets the medium refused, by reason (the in-process medium refuses only packets
+    addressed to a non-neighbour; a distributed relay counts every reason)."""
+    return {**{r: int(by_reason.get(r, 0)) for r in REJECTION_REASONS},
+            "not_neighbour": int(not_neighbour)}

@@ -7,6 +7,7 @@ and nodes use: one `VehicleRuntime` per agent and the `Relay` of the medium. Eve
 from __future__ import annotations
 
 import copy
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -151,7 +152,8 @@ def scenario_from_dict(data: dict, file: str, base_dir: Path,
     mapping received by a node or read back from a recording of a shortened run)."""
     data = copy.deepcopy(data)
     top = Section(data, "", file)
-    name = top.string("name")
+    name = _name(top, "name", RUN_NAME, "a run name: letters, digits, '_', '-', '.' (it names "
+                 "the run folder: no path separator, no leading '.')")
     top.raw("description", "")
     dt, t_final = _timing(top)
     seed = top.integer("seed", 0, minimum=0)
@@ -195,6 +197,17 @@ def _divergence(section: Section, specs: list[AgentSpec], graph: Graph, offsets:
     return limits
 
 
+RUN_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}")
+AGENT_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,63}")
+
+
+def _name(section: Section, key: str, pattern: re.Pattern, expected: str) -> str:
+    value = section.string(key)
+    if not pattern.fullmatch(value) or ".." in value:
+        raise section.error(key, value, expected)
+    return value
+
+
 def _timing(top: Section) -> tuple[float, float]:
     dt = top.number("dt", positive=True)
     t_final = top.number("t_final", positive=True)
@@ -207,7 +220,8 @@ def _timing(top: Section) -> tuple[float, float]:
 def _agent_names(sections: list[Section]) -> list[str]:
     names: list[str] = []
     for s in sections:
-        agent_name = s.string("name")
+        agent_name = _name(s, "name", AGENT_NAME, "a ROS name: a letter, then letters, digits "
+                           "or '_' (it names the agent's topics)")
         if agent_name in names:
             raise s.error("name", agent_name, "a name not used by another agent")
         names.append(agent_name)

@@ -15,19 +15,65 @@ from cpf_coordination.config import ConfigError
 __all__ = ["load_yaml", "apply_override"]
 
 
-def load_yaml(path: Path) -> dict:
+MAX_BYTES = 4 << 20          # a scenario file is a few kilobytes
+MAX_VALUES = 200_000         # values after YAML aliases are expanded
+
+
+def load_yaml(path: Path, what: str = "scenario") -> dict:
+    """The mapping of a YAML file; ConfigError (one line) for anything that is not a small
+    text file holding a YAML mapping, including one whose aliases expand beyond MAX_VALUES."""
+    file = str(path)
     try:
-        text = Path(path).read_text()
+        with open(path, "rb") as f:
+            raw = f.read(MAX_BYTES + 1)
     except OSError as exc:
-        raise ConfigError(str(path), "", None,
-                          f"a readable scenario file ({exc.strerror})") from None
+        raise ConfigError(file, "", None, f"a readable {what} file ({exc.strerror})") from None
+    if len(raw) > MAX_BYTES:
+        raise ConfigError(file, "", f"over {MAX_BYTES >> 20} MiB", f"a {what} file (a few kB)")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(file, "", "<binary>", f"a {what} file in UTF-8 text") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(str(path), "", None, f"valid YAML ({exc})") from None
-    if not isinstance(data, dict):
-        raise ConfigError(str(path), "", data, "a mapping at the top level")
+        raise ConfigError(file, "", "<unparsable>", f"valid YAML ({_yaml_problem(exc)})") from None
+    if not isinstance(data, dict):       # never quote the file: say what it holds
+        raise ConfigError(file, "", f"<{type(data).__name__}>", "a mapping at the top level")
+    if expanded_size(data, MAX_VALUES) > MAX_VALUES:
+        raise ConfigError(file, "", "<aliases>", f"at most {MAX_VALUES} values once its YAML "
+                          "aliases are expanded (an alias bomb?)")
     return data
+
+
+def _yaml_problem(exc: yaml.YAMLError) -> str:
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    mark = getattr(exc, "problem_mark", None)
+    return f"{problem} at line {mark.line + 1}, column {mark.column + 1}" if mark else problem
+
+
+def expanded_size(value, limit: int) -> int:
+    """How many values `value` holds once shared (aliased) parts are counted as copies; stops
+    counting past `limit`. Linear in the distinct nodes (shared ones are counted once, times
+    their number of uses)."""
+    memo: dict[int, int] = {}
+
+    def size(v) -> int:
+        if not isinstance(v, (dict, list)):
+            return 1
+        key = id(v)
+        if key in memo:
+            return memo[key]
+        memo[key] = limit + 1                  # a cycle counts as over the limit
+        items = list(v.keys()) + list(v.values()) if isinstance(v, dict) else v
+        total = 1
+        for item in items:
+            total += size(item)
+            if total > limit:
+                break
+        memo[key] = total
+        return total
+    return size(value)
 
 
 def apply_override(data: dict, assignment: str, file: str) -> None:

@@ -6,6 +6,7 @@ allocated once (the number of steps is known before the run starts) and filled s
 """
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,6 +30,14 @@ PACKET_DTYPE = np.dtype([("step", "i8"), ("t", "f8"), ("sender", "i8"), ("receiv
                          ("sequence", "i8"), ("kind", "i8")])
 
 
+def bytes_needed(n_vehicles: int, n_steps: int, n_edges: int) -> int:
+    """What a run's series takes in memory (float64 / int64 arrays), before it starts."""
+    per_step = n_vehicles * (len(SCALAR_FIELDS) + len(COUNTER_FIELDS) + 1
+                             + sum(VECTOR_FIELDS.values()))
+    per_step += 2 * n_edges * (len(PAIR_FIELDS) + len(PAIR_COUNTERS))
+    return 8 * per_step * int(n_steps)
+
+
 def neighbour_pairs(edges) -> np.ndarray:
     """(P, 2) int array of the directed pairs (holder, subject) of the graph's edges, sorted."""
     pairs = sorted({(int(i), int(j)) for e in edges for i, j in (tuple(e), tuple(e)[::-1])})
@@ -46,6 +55,7 @@ class RunSeries:
     packets: np.ndarray                           # PACKET_DTYPE, every DATA and ECHO sent
     pairs: np.ndarray                             # (P, 2) (holder, subject) of the pair fields
     lost: int = 0                                 # deliveries dropped by the link model
+    rejected: dict = field(default_factory=dict)  # packets the medium refused, by reason
     meta: dict = field(default_factory=dict)
 
     def __getattr__(self, name: str) -> np.ndarray:
@@ -57,6 +67,7 @@ class RunSeries:
     def save(self, path: Path) -> None:
         np.savez_compressed(path, names=np.array(self.names), dt=self.dt, t=self.t,
                             packets=self.packets, pairs=self.pairs, lost=self.lost,
+                            rejected=json.dumps(self.rejected, sort_keys=True),
                             **{f"data_{k}": v for k, v in self.data.items()})
 
     @classmethod
@@ -64,7 +75,8 @@ class RunSeries:
         with np.load(path) as z:
             data = {k[5:]: z[k] for k in z.files if k.startswith("data_")}
             return cls(names=[str(n) for n in z["names"]], dt=float(z["dt"]), t=z["t"],
-                       data=data, packets=z["packets"], pairs=z["pairs"], lost=int(z["lost"]))
+                       data=data, packets=z["packets"], pairs=z["pairs"], lost=int(z["lost"]),
+                       rejected=json.loads(str(z["rejected"])) if "rejected" in z.files else {})
 
 
 class SeriesBuilder:
@@ -86,6 +98,7 @@ class SeriesBuilder:
         self.filled = np.zeros((n_steps, n), dtype=bool)
         self.packets: list[tuple] = []
         self.lost = 0
+        self.rejected: dict[str, int] = {}       # packets the medium refused, by reason
 
     def add_status(self, s: VehicleStatus) -> None:
         k, i = s.step, s.vehicle
@@ -107,6 +120,11 @@ class SeriesBuilder:
     def add_packet(self, step: int, p: Packet) -> None:
         self.packets.append((step, p.stamp, p.sender, p.receiver, p.sequence, int(p.kind)))
 
+    def complete_steps(self) -> int:
+        """How many leading steps hold every vehicle's status."""
+        incomplete = np.flatnonzero(~self.filled.all(axis=1))
+        return int(incomplete[0]) if len(incomplete) else self.n_steps
+
     def finish(self, steps: int | None = None) -> RunSeries:
         """The series of steps 0 .. steps - 1 (default: every step); each must be complete."""
         steps = self.n_steps if steps is None else steps
@@ -118,4 +136,5 @@ class SeriesBuilder:
         packets = np.array(sorted(p for p in self.packets if p[0] < steps), dtype=PACKET_DTYPE)
         data = {f: v[:steps] for f, v in self.data.items()}
         t = np.arange(steps) * self.dt
-        return RunSeries(self.names, self.dt, t, data, packets, self.pairs, self.lost)
+        return RunSeries(self.names, self.dt, t, data, packets, self.pairs, self.lost,
+                         rejected=dict(self.rejected))

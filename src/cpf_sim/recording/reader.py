@@ -19,7 +19,7 @@ from typing import Any, Iterable, Iterator
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Footer, Message, Metadata, Schema
+from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
 from . import METADATA_FILE, NotARecording
@@ -103,9 +103,13 @@ class McapFile:
         """(messages, whether the footer was reached): every record that can be read, in file
         order (a truncated file ends in the middle of a record: everything before it is kept)."""
         messages = []
+        header = False
         with open(self.path, "rb") as f:
             try:
                 for rec in StreamReader(f, skip_magic=False).records:
+                    header = header or isinstance(rec, Header)
+                    if not header:
+                        break                   # an MCAP file starts with its Header record
                     if isinstance(rec, Message):
                         messages.append((rec.log_time, rec.publish_time, rec.channel_id,
                                          bytes(rec.data)))
@@ -119,6 +123,9 @@ class McapFile:
                         return messages, True
             except _READ_ERRORS:
                 pass
+        if not header:
+            raise NotARecording(f"not a recording: {self.path} (the MCAP magic, but no MCAP "
+                                "header after it)")
         return messages, False
 
     def _scan(self) -> None:
@@ -221,6 +228,14 @@ class Bag:
                 out.setdefault(ch.topic, f.type_of(ch))
         return out
 
+    def topic_counts(self) -> dict[str, int]:
+        """topic -> how many messages the recording holds on it."""
+        out: dict[str, int] = {}
+        for f in self.files:
+            for cid, ch in f.channels.items():
+                out[ch.topic] = out.get(ch.topic, 0) + f.counts.get(cid, 0)
+        return out
+
     def messages(self, topics: Iterable[str] | None = None,
                  with_publish_time: bool = False) -> Iterator[tuple]:
         """(topic, type_name, log_time_ns, data) in log-time order (plus publish_time_ns)."""
@@ -242,7 +257,12 @@ def _read_metadata(directory: Path) -> dict:
         if not isinstance(info, dict):
             raise TypeError("rosbag2_bagfile_information is not a mapping")
         return info
-    except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise NotARecording(f"not a recording: {directory} (unreadable {METADATA_FILE}: "
+                            f"{getattr(exc, 'problem', None) or 'not YAML'}{where})") from None
+    except (OSError, KeyError, TypeError) as exc:
         raise NotARecording(f"not a recording: {directory} (unreadable {METADATA_FILE}: "
                             f"{exc})") from None
 

@@ -18,10 +18,12 @@ from cpf_msgs.msg import Scenario as ScenarioMsg
 from cpf_msgs.msg import VehicleStatus as VehicleStatusMsg
 from rclpy.serialization import deserialize_message
 
+from cpf_coordination.auth import REJECTION_REASONS
 from cpf_msgs_py import topics
 from cpf_msgs_py.acceptance import PacketAcceptance
 from cpf_msgs_py.convert import status_fields
 from cpf_sim.rundir import write_run_folder
+from cpf_sim.runner import rejections
 from cpf_sim.scenario import Scenario, scenario_from_dict
 from cpf_sim.series import RunSeries, SeriesBuilder
 from cpf_vehicle.status import VehicleStatus
@@ -100,7 +102,10 @@ def _series_builder(bag: Bag, scenario: Scenario,
         _add_vehicle(builder, bag, scenario, i, by_topic, acceptance)
     stats = by_topic[topics.RELAY_STATS]
     if stats:
-        builder.lost = int(deserialize_message(stats[-1][1], RelayStats).lost)
+        last = deserialize_message(stats[-1][1], RelayStats)
+        builder.lost = int(last.lost)
+        by_reason = {r: getattr(last, f"rejected_{r}") for r in REJECTION_REASONS}
+        builder.rejected = rejections(last.rejected - sum(by_reason.values()), **by_reason)
     return builder
 
 
@@ -150,10 +155,11 @@ def _wall_time(bag: Bag, steps: _Messages, end: _RunEnd) -> float | None:
     return (stop_ns - steps[0][0]) / 1e9
 
 
-def _rebuild(bag: Bag, base_dir: Path | str | None
-             ) -> tuple[Scenario, RunSeries, float | None]:
-    """(scenario, series, wall time) of a recording; raises IncompleteRecording, naming the
-    first missing status, when the recording does not hold the whole run."""
+def _rebuild(bag: Bag, base_dir: Path | str | None, allow_incomplete: bool = False
+             ) -> tuple[Scenario, RunSeries, float | None, dict]:
+    """(scenario, series, wall time, what the recording holds) of a recording. A recording
+    that lacks statuses raises IncompleteRecording naming the first missing one, unless
+    `allow_incomplete`: then the series holds the steps every vehicle completed."""
     scenario = _scenario(bag, base_dir)
     names = [topics.STEP, topics.CONTROL, topics.RELAY_STATS]
     for name in scenario.names:
@@ -163,25 +169,43 @@ def _rebuild(bag: Bag, base_dir: Path | str | None
     end = _run_end(by_topic[topics.CONTROL])
     # a run stopped at a divergence holds its steps up to the one it stopped at
     steps = end.last_step + 1 if end.state == "STOPPED" else None
+    missing = None
     try:
         series = builder.finish(steps)
     except ValueError as exc:
-        raise IncompleteRecording(f"{bag.path}: {exc}{_why_incomplete(end)}"
-                                  f"{_truncation(bag)}") from None
-    return scenario, series, _wall_time(bag, by_topic[topics.STEP], end)
+        missing = f"{exc}{_why_incomplete(end)}{_truncation(bag)}"
+        if not allow_incomplete:
+            raise IncompleteRecording(f"{bag.path}: {missing}") from None
+        series = builder.finish(builder.complete_steps())
+    info = {"complete": missing is None, "missing": missing, "end": end.state,
+            "reason": end.reason, "messages": bag.message_count,
+            "rejected": _quarantined(bag)}
+    return scenario, series, _wall_time(bag, by_topic[topics.STEP], end), info
+
+
+def _quarantined(bag: Bag) -> dict[str, int]:
+    """Messages the recorder filed under /cpf/rejected/<reason>/..., by reason."""
+    out: dict[str, int] = {}
+    for topic, n in bag.topic_counts().items():
+        if topic.startswith(topics.REJECTED + "/"):
+            reason = topic[len(topics.REJECTED) + 1:].split("/", 1)[0]
+            out[reason] = out.get(reason, 0) + n
+    return dict(sorted(out.items()))
 
 
 def analyze_recording(path: Path | str | Bag, out_dir: Path | str,
-                      base_dir: Path | str | None = None) -> dict:
+                      base_dir: Path | str | None = None, allow_incomplete: bool = False
+                      ) -> dict:
     """summary.json, series.npz and the figures of a recorded (distributed) run into `out_dir`,
     from the recording alone; returns the summary. The distributed run and `cpf bag plot` both
     call this, so they write identical summary.json. Raises IncompleteRecording when the
-    recording does not hold the whole run."""
+    recording does not hold the whole run, unless `allow_incomplete` (summary.json then says
+    what is missing: `recording.complete` false, `recording.missing`)."""
     bag = open_bag(path)
-    scenario, series, wall_s = _rebuild(bag, base_dir)
+    scenario, series, wall_s, info = _rebuild(bag, base_dir, allow_incomplete)
     if wall_s is None:
         raise IncompleteRecording(f"{bag.path}: no {topics.STEP} message, so the run's wall "
                                   f"time is unknown")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return write_run_folder(out, scenario, series, "distributed", wall_s)
+    return write_run_folder(out, scenario, series, "distributed", wall_s, recording=info)

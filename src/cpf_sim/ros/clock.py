@@ -28,6 +28,9 @@ from cpf_sim.scenario import load_run_scenario
 
 from .runtime import Process, run_process
 
+# steps the run may go ahead of what the recorder holds (bounds the writers' backlog)
+RECORDER_WINDOW = 200
+
 
 class ClockNode(Node):
     """Sim time and the lockstep barrier: Step k+1 only once every ack of step k is in."""
@@ -54,6 +57,10 @@ class ClockNode(Node):
         self.acks: dict[int, dict[str, Ack]] = {}
         self.step, self.sent_total = -1, 0
         self.diverged: Ack | None = None           # the relay's first Ack that says so
+        self.recording = topics.RECORDER in self.waiting_for
+        self.recorded = -1                         # the last step the recording holds
+        self.closed: tuple[int, list[int]] | None = None   # a closed step, not yet followed
+        self.closed_at = 0.0
         self.result: RunControl | None = None
         self.started = self.last_progress = self.printed = time.monotonic()
         self.wall_start = 0.0
@@ -92,30 +99,55 @@ class ClockNode(Node):
         if msg.step == topics.READY_STEP:
             self.ready.add(msg.participant)
             self.maybe_start()
-            return
+        elif msg.participant == topics.RECORDER:
+            self.recorded = msg.step
+            self.advance()
+        else:
+            self.on_step_ack(msg)
+
+    def on_step_ack(self, msg: Ack) -> None:
         self.acks.setdefault(msg.step, {})[msg.participant] = msg
         acks = self.acks.get(self.step, {})
-        if len(acks) == len(self.stepping):
-            del self.acks[self.step]
-            self.sent_total += sum(a.sent for a in acks.values())
-            relay = acks.get(topics.RELAY)
-            if relay is not None and not math.isnan(relay.diverged_at):
-                self.diverged = relay
-            if self.step == self.last_step:
-                self.report_progress(self.step, force=True)
-                self.finish(RunControl.DONE, f"completed {self.last_step + 1} steps")
-                return
-            if self.diverged is not None and self.stop_on_divergence:
-                self.report_progress(self.step, force=True)
-                self.finish(RunControl.STOPPED, f"diverged at t = {self.diverged.diverged_at:g}"
-                            f" s ({self.diverged.divergence_cause})")
-                return
-            if relay is not None:
-                counts = dict(zip(relay.vehicles, relay.deliveries, strict=True))
-                inbox = [counts.get(v, 0) for v in self.vehicles]
-            else:
-                inbox = [0] * len(self.vehicles)
-            self.publish_step(self.step + 1, inbox)
+        if len(acks) < len(self.stepping):
+            return
+        del self.acks[self.step]
+        self.sent_total += sum(a.sent for a in acks.values())
+        relay = acks.get(topics.RELAY)
+        if relay is not None and not math.isnan(relay.diverged_at):
+            self.diverged = relay
+        if relay is not None:
+            counts = dict(zip(relay.vehicles, relay.deliveries, strict=True))
+            inbox = [counts.get(v, 0) for v in self.vehicles]
+        else:
+            inbox = [0] * len(self.vehicles)
+        self.closed, self.closed_at = (self.step, inbox), time.monotonic()
+        self.advance()
+
+    def ending(self) -> tuple[int, str] | None:
+        """(state, reason) when the step just closed ends the run, else None."""
+        if self.step == self.last_step:
+            return RunControl.DONE, f"completed {self.last_step + 1} steps"
+        if self.diverged is not None and self.stop_on_divergence:
+            return RunControl.STOPPED, (f"diverged at t = {self.diverged.diverged_at:g} s "
+                                        f"({self.diverged.divergence_cause})")
+        return None
+
+    def advance(self) -> None:
+        """Once the step is closed: end the run or start the next step, as soon as the
+        recorder is within RECORDER_WINDOW steps (and, to end the run, holds its last step),
+        so a slow or paused recorder slows the run rather than losing its end."""
+        if self.closed is None or self.result is not None:
+            return
+        k, inbox = self.closed
+        end = self.ending()
+        if self.recording and self.recorded < (k if end else k + 1 - RECORDER_WINDOW):
+            return                                   # wait for the recorder
+        self.closed = None
+        if end is not None:
+            self.report_progress(k, force=True)
+            self.finish(*end)
+        else:
+            self.publish_step(k + 1, inbox)
 
     def maybe_start(self):
         # a reader being matched on its side does not mean this writer matched it yet: a Step
@@ -159,7 +191,13 @@ class ClockNode(Node):
                 f"{self.step_readers} readers"]
             self.finish(RunControl.ABORTED, f"not ready after {self.startup_timeout:g} s: "
                         + ", ".join(missing))
-        elif self.step >= 0 and now - self.last_progress > self.timeout:
+        elif self.closed is not None and now - self.closed_at > self.timeout:
+            self.finish(RunControl.ABORTED,
+                        f"the recorder has recorded up to step {self.recorded} and has not "
+                        f"kept up within {self.timeout:g} s (step {self.step} is waiting for "
+                        "it): it died, is paused or is too slow")
+        elif self.closed is None and self.step >= 0 and \
+                now - self.last_progress > self.timeout:
             acked = set(self.acks.get(self.step, {}))
             step, waiting = self.relay_waiting
             # the relay acks for the vehicles: name those it waits for, else the relay itself
@@ -175,10 +213,13 @@ class ClockNode(Node):
         one that steps (the relay's with an inbox count per vehicle)."""
         if msg.step == topics.READY_STEP:
             return msg.participant in self.waiting_for and self.step < 0
+        if msg.participant == topics.RECORDER:
+            return self.recording and self.recorded < msg.step <= self.last_step
         if msg.participant not in self.stepping or msg.step != self.step \
                 or self.result is not None:
             return False
-        if msg.participant in self.acks.get(msg.step, {}):
+        if msg.participant in self.acks.get(msg.step, {}) or (
+                self.closed is not None and self.closed[0] == msg.step):
             return False                             # a replay
         return msg.participant != topics.RELAY or (
             list(msg.vehicles) == list(self.vehicles)

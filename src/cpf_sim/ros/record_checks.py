@@ -17,7 +17,7 @@ from cpf_msgs_py import topics
 from cpf_msgs_py.acceptance import PacketAcceptance
 from cpf_msgs_py.signing import MAC_SLICE, is_signed
 
-__all__ = ["RecordingChecks"]
+__all__ = ["RecordingChecks", "RecordingProgress"]
 
 
 class RecordingChecks:
@@ -66,3 +66,31 @@ class RecordingChecks:
         except Exception:
             return "malformed"
         return self.acceptance.refusal(vehicle, msg)[0]
+
+
+class RecordingProgress:
+    """The last step the recording holds completely: every vehicle's status of it, and every
+    packet those statuses announce (their cumulative tx + echoes)."""
+
+    def __init__(self, names: list[str]):
+        self.names = list(names)
+        self.packets = dict.fromkeys(names, 0)            # genuine packets recorded
+        self.waiting: dict[str, list[tuple[int, int]]] = {n: [] for n in names}
+        self.complete = dict.fromkeys(names, -1)
+
+    def status(self, vehicle: str, step: int, announced: int) -> None:
+        self.waiting[vehicle].append((step, announced))
+        self._settle(vehicle)
+
+    def packet(self, vehicle: str) -> None:
+        self.packets[vehicle] += 1
+        self._settle(vehicle)
+
+    def _settle(self, vehicle: str) -> None:
+        queue = self.waiting[vehicle]
+        while queue and self.packets[vehicle] >= queue[0][1]:
+            self.complete[vehicle] = queue.pop(0)[0]
+
+    @property
+    def step(self) -> int:
+        return min(self.complete.values(), default=-1)

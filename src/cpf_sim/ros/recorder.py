@@ -12,13 +12,14 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from cpf_msgs.msg import RunControl, VehicleStatus
+from cpf_msgs.msg import Ack, RunControl, VehicleStatus
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from cpf_coordination.config import ConfigError
 from cpf_msgs_py import topics
+from cpf_msgs_py.signing import sign
 from cpf_msgs_py.yaml_dump import MessageTypeError, get_message_class
 from cpf_sim.keys import read_keys
 from cpf_sim.recording.qos import offered_qos_yaml
@@ -26,7 +27,7 @@ from cpf_sim.recording.writer import BagWriter
 from cpf_sim.scenario import load_run_scenario
 
 from .participant import ReadinessGate, Requirement
-from .record_checks import RecordingChecks
+from .record_checks import RecordingChecks, RecordingProgress
 from .runtime import Process, run_process
 
 CHATTY = frozenset({"/rosout", "/parameter_events"})   # do not delay the end of a recording
@@ -81,6 +82,10 @@ class RecorderNode(Node):
         self.skipped: set[str] = set()
         latched = {topics.CONTROL, topics.SCENARIO} | {topics.path_topic(v) for v in self.names}
         self.status_topics = [topics.status_topic(v) for v in self.names]
+        self.vehicle_of = {topics.status_topic(v): v for v in self.names}
+        self.vehicle_of.update({topics.packets_topic(v): v for v in self.names})
+        self.progress, self.reported = RecordingProgress(self.names), -1
+        self.ack_pub = self.create_publisher(Ack, topics.ACK, topics.lockstep_qos())
         if self.scenario is not None:
             for name, type_name in topics.run_topics(self.names):
                 self._subscribe(name, type_name,
@@ -95,6 +100,7 @@ class RecorderNode(Node):
         self.create_timer(poll_s, self.poll_topics)
         self.create_timer(flush_s, self.writer.flush)
         self.create_timer(0.1, self.check)
+        self.create_timer(0.05, self.report_progress)
         self.get_logger().info(f"recording to {self.writer.directory} "
                                f"({len(self.topics)} known topics)")
 
@@ -114,10 +120,13 @@ class RecorderNode(Node):
     def _subscribe(self, name: str, type_name: str, qos: QoSProfile, known: bool = False):
         cls = get_message_class(type_name)
         t = self.topics[name] = _Topic(name, type_name, qos=qos, known=known)
+        vehicle = self.vehicle_of.get(name)
         if name == topics.CONTROL:
             t.on_genuine = self._on_control
         elif name in self.status_topics:
-            t.on_genuine = lambda data, t=t: setattr(t, "last", data)   # the end needs it
+            t.on_genuine = lambda data, t=t, v=vehicle: self._on_status(t, v, data)
+        elif vehicle is not None:                                       # its packets
+            t.on_genuine = lambda data, v=vehicle: self.progress.packet(v)
         t.sub = self.create_subscription(cls, name, self._callback(t), qos, raw=True)
 
     def _callback(self, t: _Topic):
@@ -141,6 +150,21 @@ class RecorderNode(Node):
         if name not in self.topics:
             self.topics[name] = _Topic(name, t.type, qos=t.qos)
         return self.topics[name]
+
+    def _on_status(self, t: _Topic, vehicle: str, data: bytes) -> None:
+        t.last = data                           # the end needs the last one
+        msg = deserialize_message(data, VehicleStatus)
+        self.progress.status(vehicle, msg.step, msg.tx + msg.echoes)
+
+    def report_progress(self) -> None:
+        """Ack{step: the last step recorded completely, participant: recorder} whenever it
+        advanced: the clock keeps the run within a window of it (a slow recorder slows the
+        run), and ends the run only once the recording holds its last step."""
+        step = self.progress.step
+        if step > self.reported and self.keys is not None:
+            self.reported = step
+            self.ack_pub.publish(sign(Ack(step=step, participant=topics.RECORDER),
+                                      self.keys.run))
 
     def _on_control(self, data: bytes) -> None:
         msg = deserialize_message(data, RunControl)
@@ -253,7 +277,7 @@ class RecorderNode(Node):
 def make_recorder() -> Process:
     node = RecorderNode()
     gate = ReadinessGate(node, topics.RECORDER, node.needed(),
-                         run_key=node.keys.run if node.keys else b"",
+                         run_key=node.keys.run if node.keys else b"", ack_pub=node.ack_pub,
                          ack_readers=lambda: len(node.ack_readers()))
     return Process([node], node.exit_status, on_exit=node.close, extra={"gate": gate})
 

@@ -82,7 +82,10 @@ class LeanLoop:
                         s.callback(*taken)
 
 
-def drain(nodes: list[Node], seconds: float = 5.0) -> bool:
+DRAIN_S = 10.0      # how long a node waits at its end for reliable readers to take its messages
+
+
+def drain(nodes: list[Node], seconds: float = DRAIN_S) -> bool:
     """Wait until every reliable reader acknowledged what the nodes published, at most
     `seconds`; False when a reader did not acknowledge in time.
 
@@ -112,7 +115,10 @@ def run_process(make: Callable[[], Process], *, label: str, argv=None, refused: 
         loop = LeanLoop(process.nodes)
         while (status := process.exit_status()) is None:
             loop.spin_once(timeout_sec)
-        drain(process.nodes)
+        if not drain(process.nodes, DRAIN_S):
+            # the bound is reported: a reader (the recorder) may lack this node's last messages
+            print(f"[{label}] a reader did not acknowledge every message within {DRAIN_S:g} s "
+                  "of the end", file=sys.stderr, flush=True)
         return status
     except refused as exc:
         print(f"[{label}] refused: {exc}", file=sys.stderr, flush=True)

@@ -3,7 +3,7 @@
 One entry point (`cli.py`); one package per command (`topic/`, `node/`, `bag/`), one module
 per verb and an `api.py` of shared helpers, in ros2cli's layout. A verb is a small class whose
 docstring is its help, with `add_arguments(parser)` and `main(args)` returning an exit status
-(0 / None) or an error message (stderr, exit status 1). `graph.py` joins the ROS graph
+(0 / None) or an error message (one line on stderr, exit status 2). `graph.py` joins the ROS graph
 (GraphNode); `rates.py` is the ROS-free arithmetic.
 """
 from __future__ import annotations
@@ -14,7 +14,7 @@ __all__ = ["VerbError", "warn"]
 
 
 class VerbError(RuntimeError):
-    """An error a verb reports as one line on stderr, exit status 1 (like ros2cli)."""
+    """An error a verb reports as one line on stderr, exit status 2 (ros2cli says 1)."""
 
 
 def warn(text: str) -> None:

@@ -1,26 +1,31 @@
-"""The `cpf` command: `cpf topic list|echo|hz|bw|info`, `cpf node list`, `cpf bag info|play|plot`.
+"""The `cpf` command: `cpf topic list|echo|hz|bw|info`, `cpf node list`, `cpf bag info|play|plot`,
+`cpf keys create`.
 
 Each command is a package whose `VERBS` are classes (`add_arguments(parser)`, `main(args)`);
-`main` returns 0 / None on success or an error message, which is printed to stderr with exit
-status 1 — like ros2cli. Ctrl-C ends any verb without a traceback with exit status 2
-(`signal.SIGINT`), as ros2cli's `main` returns. Only the command named on the command line is
-loaded (as ros2cli loads its extensions on demand), so `cpf --help` imports no verb.
+`main` returns 0 / None on success or an error message, which is printed to stderr as one
+line with exit status 2 — the status of every refused input in cpf (ros2cli says 1). Ctrl-C
+ends any verb without a traceback with exit status 130, as it ends a run. Only the command
+named on the command line is loaded (as ros2cli loads its extensions on demand), so
+`cpf --help` imports no verb.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
-import signal
 import sys
 
 from . import VerbError
 
-__all__ = ["COMMANDS", "build_parser", "main"]
+__all__ = ["COMMANDS", "EXIT_REFUSED", "EXIT_INTERRUPTED", "build_parser", "main"]
+
+EXIT_REFUSED = 2          # one line on stderr: what the verb could not use, and why
+EXIT_INTERRUPTED = 130    # Ctrl-C or SIGTERM (128 + SIGINT, as a shell reports it)
 
 COMMANDS = {
     "topic": ("Various topic related sub-commands", "cpf_sim.tools.topic"),
     "node": ("Various node related sub-commands", "cpf_sim.tools.node"),
     "bag": ("Various rosbag related sub-commands (cpf recordings)", "cpf_sim.tools.bag"),
+    "keys": ("Key files for authenticated runs (run_scenario.sh --keys)", "cpf_sim.tools.keys"),
 }
 
 
@@ -69,15 +74,17 @@ def main(argv=None) -> int:
     try:
         rc = verb.main(args)
     except KeyboardInterrupt:
-        return int(signal.SIGINT)
+        return EXIT_INTERRUPTED
     except (VerbError, RuntimeError) as e:
         rc = str(e)
+    except OSError as e:            # a file or folder the verb was given cannot be used
+        rc = f"{e.filename or ''}: {e.strerror}".lstrip(": ")
     except BrokenPipeError:         # e.g. `cpf topic echo /x | head`
         sys.stdout = None           # nothing more can be written; nor flushed at exit
         return 0
     if isinstance(rc, str):
         print(rc, file=sys.stderr)
-        return 1
+        return EXIT_REFUSED
     return int(rc or 0)
 
 

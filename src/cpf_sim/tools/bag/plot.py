@@ -63,6 +63,8 @@ class PlotVerb:
             summary = analyze_recording(bag, out, base_dir=args.base_dir)
         except RecordingError as e:
             raise VerbError(f"cannot rebuild the run: {e}") from None
+        except OSError as e:
+            raise VerbError(f"cannot write the run folder {out}: {e.strerror}") from None
         if note:
             warn(f"WARNING: {note} (the run could still be rebuilt from it)")
         files = sorted(p.name for p in out.iterdir() if p.is_file())

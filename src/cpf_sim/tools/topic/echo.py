@@ -3,8 +3,9 @@
 Where cpf differs from ros2cli (Jazzy), on purpose: without MSG_TYPE, on a topic not (yet)
 in the graph, ros2cli gives up after its discovery spin ("Could not determine the type for the
 passed topic"); cpf waits for the topic for the whole `--timeout` when one is given (else for
-`--spin-time`), then fails the same way, exit status 1. `--timeout S` is ros2cli's: one timer
-started on subscribing — echo ends S s later, exit status 0 (it is not an idle timeout).
+`--spin-time`), then fails the same way (exit status 2, cpf's status of a refusal).
+`--timeout S` is ros2cli's: one timer started on subscribing — echo ends S s later, exit
+status 0 (it is not an idle timeout).
 """
 from __future__ import annotations
 
