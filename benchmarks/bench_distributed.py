@@ -3,7 +3,8 @@
     .venv/bin/python benchmarks/bench_distributed.py [SCENARIO] [--t-final S]
 
 Prints wall time, per-step cost and real-time factor of each; the bare barrier is the clock
-node with as many do-nothing participants as the distributed run has (vehicles + relay),
+node with as many do-nothing participants as the distributed run has (vehicles + relay; named
+participant0, ... so that none is held to the relay's ack rule),
 stepping the same number of steps. This is a benchmark, not a test: it asserts nothing.
 """
 import argparse
@@ -76,7 +77,7 @@ def main():
     _, wall = run_inprocess(scenario)
     report("in-process", wall)
     with tempfile.TemporaryDirectory() as tmp:
-        participants = scenario.names + ["relay"]
+        participants = [f"participant{i}" for i in range(len(scenario.names) + 1)]
         report(f"bare barrier ({len(participants)} participants)",
                bare_barrier(scenario, participants, Path(tmp)))
         out = Path(tmp) / "run"

@@ -134,14 +134,17 @@ ATTACKS = {"spoof", "next_sequence", "replay", "delivery", "step", "ack", "statu
            "control_replay", "malformed"}
 
 
-def test_a_forger_holding_no_key_changes_neither_gamma_nor_tx(run_dir, busy_reference):
+@pytest.mark.parametrize("clock, seconds", [(["--clock", "realtime", "--rate", "5"], 8.0),
+                                            ([], 3.0)], ids=["realtime", "lockstep"])
+def test_a_forger_holding_no_key_changes_neither_gamma_nor_tx(run_dir, busy_reference, clock,
+                                                             seconds):
     """Every attack of the issue, live (realtime × 5: 20 s of wall time, the attacks in the
-    middle 8 s), and the run is the in-process run, bit for bit."""
-    launch = Launch([*BUSY, "--clock", "realtime", "--rate", "5"], run_dir)
+    middle 8 s; lockstep: as fast as it goes), and the run is the in-process run, bit for bit."""
+    launch = Launch([*BUSY, *clock], run_dir)
     domain = launch.wait_for(r"ROS_DOMAIN_ID=(\d+)").group(1)
     rogue = subprocess.Popen(
         [sys.executable, str(ROOT / "tests" / "rogue.py"), "--vehicles", "auv1", "auv2", "auv3",
-         "--from-step", "300", "--seconds", "8", "--replays", "400"],
+         "--from-step", "300", "--seconds", str(seconds), "--replays", "400"],
         env={**os.environ, "ROS_DOMAIN_ID": domain}, stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
@@ -152,7 +155,7 @@ def test_a_forger_holding_no_key_changes_neither_gamma_nor_tx(run_dir, busy_refe
     assert code == 0, err[-2000:]
     assert "ATTACKS " in out, rogue_err[-3000:]
     sent = json.loads(out.split("ATTACKS ", 1)[1])
-    assert set(sent) == ATTACKS and sent["replay"] >= 300, (sent, rogue_err[-2000:])
+    assert set(sent) == ATTACKS and sent["replay"] >= 100, (sent, rogue_err[-2000:])
     series = RunSeries.load(run_dir / "series.npz")
     np.testing.assert_array_equal(series.packets, busy_reference.packets)
     np.testing.assert_array_equal(series.data["gamma"], busy_reference.data["gamma"])
@@ -169,7 +172,7 @@ def test_a_forger_holding_no_key_changes_neither_gamma_nor_tx(run_dir, busy_refe
                   "bad_mac/cpf/control", "bad_mac/cpf/scenario", "replay/cpf/step",
                   "malformed/auv1/packets"):
         assert f"/cpf/rejected/{topic}" in topics, sorted(topics)
-    assert filed(summary)["replay"] >= 300 and filed(summary)["bad_mac"] >= 100
+    assert filed(summary)["replay"] >= 100 and filed(summary)["bad_mac"] >= 100
     # the vehicles refused forged Steps and Deliveries, and counted them
     assert series.data["rx_rejected"][-1].sum() > busy_reference.data["rx_rejected"][-1].sum()
     refused = re.search(r"refused (\d+) control messages",
@@ -306,3 +309,15 @@ def test_an_interrupt_at_any_stage_is_one_line_and_exit_130(run_dir, stage, sig)
         assert done.returncode == 0, done.stderr
         summary = json.loads((run_dir / "summary.json").read_text())
         assert summary["recording"]["complete"] is True and summary["steps"] == 8001
+
+
+# -- two runs on one folder ---------------------------------------------------------------------
+
+def test_two_distributed_runs_on_one_out_one_is_refused_before_any_node(run_dir):
+    """(In-process pairs, released at one instant: tests/test_bad_input.py.)"""
+    first, second = (Launch([PAPER, "--t-final", "2"], run_dir) for _ in range(2))
+    results = sorted([first.finish(timeout=120), second.finish(timeout=120)])
+    (ok, _), (code, err) = results
+    assert (ok, code) == (0, 2), results
+    assert "run folder refused" in err and "ROS_DOMAIN_ID" not in err
+    assert (run_dir / "summary.json").is_file() and alive(run_dir) == []
