@@ -3,7 +3,8 @@
     .venv/bin/python benchmarks/bench_distributed.py [SCENARIO] [--t-final S]
 
 Prints wall time, per-step cost and real-time factor of each; the bare barrier is the clock
-node with as many do-nothing participants as the distributed run has (vehicles + relay),
+node with as many do-nothing participants as the distributed run has (vehicles + relay; named
+participant0, ... so that none is held to the relay's ack rule),
 stepping the same number of steps. This is a benchmark, not a test: it asserts nothing.
 """
 import argparse
@@ -17,8 +18,9 @@ from pathlib import Path
 
 import yaml
 
-from cpf_sim.distributed import Launch, node_args, run_distributed
+from cpf_sim.distributed import Launch, RunFiles, run_distributed
 from cpf_sim.domain import allocate_domain
+from cpf_sim.keys import RunKeys
 from cpf_sim.run import main as run_main
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import DEFAULT_SCENARIO, load_scenario
@@ -27,16 +29,20 @@ HERE = Path(__file__).resolve().parent
 
 
 def bare_barrier(scenario, participants: list[str], workdir: Path) -> float:
+    """The clock stepping do-nothing participants (signed acks, as the run's nodes)."""
     scenario_file = workdir / "scenario.yaml"
     scenario_file.write_text(yaml.safe_dump(scenario.data, sort_keys=False))
+    keys = RunKeys(scenario.names)
     lease = allocate_domain()
     launch = Launch()
     try:
         env = lease.env()
         for name in participants:
-            launch.start(name, [str(HERE / "barrier_participant.py"), name], env, workdir)
-        clock = launch.start("clock", node_args(
-            "cpf_sim.ros.clock", scenario_file, workdir, "-p", "recorder:=false",
+            launch.start(name, [str(HERE / "barrier_participant.py"), name, str(keys.path)],
+                         env, workdir)
+        files = RunFiles(scenario_file, workdir, keys.path)
+        clock = launch.start("clock", files.args(
+            "cpf_sim.ros.clock", "-p", "recorder:=false",
             "-p", "participants:=[" + ",".join(participants) + "]"), env, workdir,
             stdout=subprocess.PIPE)
         wall = None
@@ -50,6 +56,7 @@ def bare_barrier(scenario, participants: list[str], workdir: Path) -> float:
     finally:
         launch.stop()
         lease.release()
+        keys.remove()
 
 
 def main():
@@ -70,7 +77,7 @@ def main():
     _, wall = run_inprocess(scenario)
     report("in-process", wall)
     with tempfile.TemporaryDirectory() as tmp:
-        participants = scenario.names + ["relay"]
+        participants = [f"participant{i}" for i in range(len(scenario.names) + 1)]
         report(f"bare barrier ({len(participants)} participants)",
                bare_barrier(scenario, participants, Path(tmp)))
         out = Path(tmp) / "run"

@@ -14,18 +14,22 @@ import sys
 import time
 from pathlib import Path
 
-from cpf_msgs.msg import Ack, RelayStats, RunControl, Step
+from cpf_msgs.msg import Ack, RelayStats, RunControl, Scenario, Step
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import String
 
 from cpf_coordination.config import ConfigError
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import time_msg
+from cpf_msgs_py.signing import open_signed, sign
+from cpf_sim.keys import read_keys
 from cpf_sim.scenario import load_run_scenario
 
 from .runtime import Process, run_process
+
+# steps the run may go ahead of what the recorder holds (bounds the writers' backlog)
+RECORDER_WINDOW = 200
 
 
 class ClockNode(Node):
@@ -35,6 +39,8 @@ class ClockNode(Node):
         super().__init__("clock", start_parameter_services=False)
         file = self.declare_parameter("scenario_file", "").value
         scenario = load_run_scenario(file, self.declare_parameter("base_dir", "").value)
+        self.run_key = read_keys(self.declare_parameter("keys_file", "").value).run
+        self.rejected = 0                          # control messages refused (not signed, ...)
         self.read_pacing()
         self.dt, self.last_step = scenario.dt, scenario.n_steps - 1
         # participants override: the bare-barrier benchmark steps do-nothing participants
@@ -51,6 +57,10 @@ class ClockNode(Node):
         self.acks: dict[int, dict[str, Ack]] = {}
         self.step, self.sent_total = -1, 0
         self.diverged: Ack | None = None           # the relay's first Ack that says so
+        self.recording = topics.RECORDER in self.waiting_for
+        self.recorded = -1                         # the last step the recording holds
+        self.closed: tuple[int, list[int]] | None = None   # a closed step, not yet followed
+        self.closed_at = 0.0
         self.result: RunControl | None = None
         self.started = self.last_progress = self.printed = time.monotonic()
         self.wall_start = 0.0
@@ -59,11 +69,13 @@ class ClockNode(Node):
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, lockstep)
         self.step_pub = self.create_publisher(Step, topics.STEP, lockstep)
         self.control_pub = self.create_publisher(RunControl, topics.CONTROL, latched)
-        self.scenario_pub = self.create_publisher(String, topics.SCENARIO, latched)
-        self.create_subscription(Ack, topics.ACK, self.on_ack, lockstep)
-        self.create_subscription(RelayStats, topics.RELAY_STATS, self.on_relay_stats, lockstep)
-        self.scenario_pub.publish(String(data=Path(file).read_text()))
-        self.control_pub.publish(RunControl(state=RunControl.RUNNING, last_step=self.last_step))
+        self.scenario_pub = self.create_publisher(Scenario, topics.SCENARIO, latched)
+        self.create_subscription(Ack, topics.ACK, self.on_ack, lockstep, raw=True)
+        self.create_subscription(RelayStats, topics.RELAY_STATS, self.on_relay_stats, lockstep,
+                                 raw=True)
+        self.scenario_pub.publish(sign(Scenario(yaml=Path(file).read_text()), self.run_key))
+        self.control_pub.publish(sign(RunControl(state=RunControl.RUNNING,
+                                                 last_step=self.last_step), self.run_key))
         self.create_timer(0.25, self.watchdog)
 
     def read_pacing(self) -> None:
@@ -79,37 +91,63 @@ class ClockNode(Node):
         self.startup_timeout = float(self.declare_parameter("startup_timeout", 60.0).value)
 
     # -- the barrier -------------------------------------------------------------------------
-    def on_ack(self, msg: Ack):
+    def on_ack(self, data: bytes):
+        msg = open_signed(data, Ack, self.run_key)
+        if msg is None or not self.valid_ack(msg):
+            self.rejected += 1
+            return
         if msg.step == topics.READY_STEP:
-            if msg.participant in self.waiting_for:
-                self.ready.add(msg.participant)
-                self.maybe_start()
-            return
-        if msg.step < self.step or msg.participant not in self.stepping:
-            return
+            self.ready.add(msg.participant)
+            self.maybe_start()
+        elif msg.participant == topics.RECORDER:
+            self.recorded = msg.step
+            self.advance()
+        else:
+            self.on_step_ack(msg)
+
+    def on_step_ack(self, msg: Ack) -> None:
         self.acks.setdefault(msg.step, {})[msg.participant] = msg
         acks = self.acks.get(self.step, {})
-        if len(acks) == len(self.stepping):
-            del self.acks[self.step]
-            self.sent_total += sum(a.sent for a in acks.values())
-            relay = acks.get(topics.RELAY)
-            if relay is not None and not math.isnan(relay.diverged_at):
-                self.diverged = relay
-            if self.step == self.last_step:
-                self.report_progress(self.step, force=True)
-                self.finish(RunControl.DONE, f"completed {self.last_step + 1} steps")
-                return
-            if self.diverged is not None and self.stop_on_divergence:
-                self.report_progress(self.step, force=True)
-                self.finish(RunControl.STOPPED, f"diverged at t = {self.diverged.diverged_at:g}"
-                            f" s ({self.diverged.divergence_cause})")
-                return
-            if relay is not None:
-                counts = dict(zip(relay.vehicles, relay.deliveries, strict=True))
-                inbox = [counts.get(v, 0) for v in self.vehicles]
-            else:
-                inbox = [0] * len(self.vehicles)
-            self.publish_step(self.step + 1, inbox)
+        if len(acks) < len(self.stepping):
+            return
+        del self.acks[self.step]
+        self.sent_total += sum(a.sent for a in acks.values())
+        relay = acks.get(topics.RELAY)
+        if relay is not None and not math.isnan(relay.diverged_at):
+            self.diverged = relay
+        if relay is not None:
+            counts = dict(zip(relay.vehicles, relay.deliveries, strict=True))
+            inbox = [counts.get(v, 0) for v in self.vehicles]
+        else:
+            inbox = [0] * len(self.vehicles)
+        self.closed, self.closed_at = (self.step, inbox), time.monotonic()
+        self.advance()
+
+    def ending(self) -> tuple[int, str] | None:
+        """(state, reason) when the step just closed ends the run, else None."""
+        if self.step == self.last_step:
+            return RunControl.DONE, f"completed {self.last_step + 1} steps"
+        if self.diverged is not None and self.stop_on_divergence:
+            return RunControl.STOPPED, (f"diverged at t = {self.diverged.diverged_at:g} s "
+                                        f"({self.diverged.divergence_cause})")
+        return None
+
+    def advance(self) -> None:
+        """Once the step is closed: end the run or start the next step, as soon as the
+        recorder is within RECORDER_WINDOW steps (and, to end the run, holds its last step),
+        so a slow or paused recorder slows the run rather than losing its end."""
+        if self.closed is None or self.result is not None:
+            return
+        k, inbox = self.closed
+        end = self.ending()
+        if self.recording and self.recorded < (k if end else k + 1 - RECORDER_WINDOW):
+            return                                   # wait for the recorder
+        self.closed = None
+        if end is not None:
+            self.report_progress(k, force=True)
+            self.finish(*end)
+        else:
+            self.publish_step(k + 1, inbox)
 
     def maybe_start(self):
         # a reader being matched on its side does not mean this writer matched it yet: a Step
@@ -128,7 +166,8 @@ class ClockNode(Node):
         self.step = k
         self.last_progress = time.monotonic()
         self.clock_pub.publish(Clock(clock=time_msg(t)))
-        self.step_pub.publish(Step(step=k, t=t, vehicles=self.vehicles, inbox_counts=inbox))
+        self.step_pub.publish(sign(Step(step=k, t=t, vehicles=self.vehicles,
+                                        inbox_counts=inbox), self.run_key))
         self.report_progress(k)
 
     def report_progress(self, k: int, every: float = 0.5, force: bool = False):
@@ -152,7 +191,13 @@ class ClockNode(Node):
                 f"{self.step_readers} readers"]
             self.finish(RunControl.ABORTED, f"not ready after {self.startup_timeout:g} s: "
                         + ", ".join(missing))
-        elif self.step >= 0 and now - self.last_progress > self.timeout:
+        elif self.closed is not None and now - self.closed_at > self.timeout:
+            self.finish(RunControl.ABORTED,
+                        f"the recorder has recorded up to step {self.recorded} and has not "
+                        f"kept up within {self.timeout:g} s (step {self.step} is waiting for "
+                        "it): it died, is paused or is too slow")
+        elif self.closed is None and self.step >= 0 and \
+                now - self.last_progress > self.timeout:
             acked = set(self.acks.get(self.step, {}))
             step, waiting = self.relay_waiting
             # the relay acks for the vehicles: name those it waits for, else the relay itself
@@ -163,18 +208,42 @@ class ClockNode(Node):
                         f"{', '.join(missing)} within {self.timeout:g} s: the participant "
                         "died or hangs")
 
-    def on_relay_stats(self, msg: RelayStats):
+    def valid_ack(self, msg: Ack) -> bool:
+        """A ready Ack from an expected participant, or the first Ack of the current step from
+        one that steps (the relay's with an inbox count per vehicle)."""
+        if msg.step == topics.READY_STEP:
+            return msg.participant in self.waiting_for and self.step < 0
+        if msg.participant == topics.RECORDER:
+            return self.recording and self.recorded < msg.step <= self.last_step
+        if msg.participant not in self.stepping or msg.step != self.step \
+                or self.result is not None:
+            return False
+        if msg.participant in self.acks.get(msg.step, {}) or (
+                self.closed is not None and self.closed[0] == msg.step):
+            return False                             # a replay
+        return msg.participant != topics.RELAY or (
+            list(msg.vehicles) == list(self.vehicles)
+            and len(msg.deliveries) == len(self.vehicles))
+
+    def on_relay_stats(self, data: bytes):
+        msg = open_signed(data, RelayStats, self.run_key)
+        if msg is None:
+            self.rejected += 1
+            return
         self.relay_waiting = (msg.step + 1, list(msg.waiting_for))
 
     def finish(self, state: int, reason: str):
         self.result = RunControl(state=state, last_step=self.step, reason=reason)
-        self.control_pub.publish(self.result)
+        self.control_pub.publish(sign(self.result, self.run_key))
         self.control_pub.wait_for_all_acked(Duration(seconds=2.0))
 
     def exit_status(self) -> int | None:
         """0 when the run completed, 3 when it was aborted (the reason on stderr)."""
         if self.result is None:
             return None
+        if self.rejected:
+            print(f"[clock] refused {self.rejected} control messages (not signed with the run "
+                  "key, or not valid for the run)", file=sys.stderr, flush=True)
         if self.result.state == RunControl.ABORTED:
             print(f"[clock] run aborted: {self.result.reason}", file=sys.stderr, flush=True)
             return 3
