@@ -1,9 +1,10 @@
-"""The communication medium: topology, per-direction delay models, Bernoulli loss, all seeded.
+"""The communication medium: topology, per-direction delay models, Bernoulli and burst loss.
 
 Shared by the in-process runner and the relay node, so both deliver the same packets at the
 same steps: a packet sent at step k with delay tau is delivered at m = k + max(1, ceil(tau/dt)),
-and each direction draws from its own seeded generator in a fixed order (docs/maths.md,
-"(20)-(21) Delayed protocol and its bound").
+and each direction draws from its own seeded generators in a fixed order (docs/maths.md,
+"(20)-(21) Delayed protocol and its bound"). `Relay` is one of two media with the same
+interface; the other is `cpf_coordination.acoustic.AcousticChannel` (docs/acoustic.md).
 """
 from __future__ import annotations
 
@@ -14,7 +15,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .graph import Graph
+from .loss import BurstChannel, GilbertElliott
 from .packets import BROADCAST, Packet
+
+__all__ = ["DelayModel", "NoDelay", "ConstantDelay", "UniformDelay", "SinusoidDelay",
+           "delivery_step", "LinkModel", "RelayCounters", "Relay", "Kinematics", "kinematics"]
 
 _CEIL_TOL = 1e-9
 
@@ -101,9 +106,13 @@ class LinkModel:
     delays: dict[tuple[int, int], DelayModel]  # every direction (i, j) of every edge
     loss: float = 0.0
     seed: int = 0
+    burst: GilbertElliott | None = None   # burst loss on every direction (after `loss`)
 
     def __post_init__(self):
         self._rng = {d: np.random.default_rng([self.seed, d[0], d[1]]) for d in self.delays}
+        # a generator of its own per direction: the Bernoulli and delay draws stay as they were
+        self._burst = {d: BurstChannel(self.burst, [self.seed, d[0], d[1], 1])
+                       for d in self.delays} if self.burst else {}
 
     @property
     def has_delay(self) -> bool:
@@ -124,7 +133,35 @@ class LinkModel:
         rng = self._rng[d]
         if self.loss > 0.0 and rng.random() < self.loss:
             return None
+        if self._burst and self._burst[d].lose():
+            return None
         return delivery_step(step, self.delays[d].delay(p.stamp, rng), self.dt)
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Every vehicle's position and world-frame velocity at t_k (from its status k)."""
+
+    positions: tuple[tuple[float, float, float], ...]
+    velocities: tuple[tuple[float, float, float], ...]
+
+
+def kinematics(positions, orientations, body_velocities) -> Kinematics:
+    """Kinematics from the statuses' fields: position, attitude quaternion (w, x, y, z) and the
+    linear velocity in the body frame (planar agents: identity attitude, so it is inertial).
+    Plain float arithmetic, so the relay and the in-process runner get the same bits."""
+    vel = []
+    for q, v in zip(orientations, body_velocities, strict=True):
+        w, x, y, z = (float(c) for c in q)
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w / n, x / n, y / n, z / n
+        a, b, c = (float(c) for c in v)
+        # v_world = R(q) v: R = I + 2 w S(q_v) + 2 S(q_v)^2 (docs/maths.md, frames)
+        tx, ty, tz = 2.0 * (y * c - z * b), 2.0 * (z * a - x * c), 2.0 * (x * b - y * a)
+        vel.append((a + w * tx + (y * tz - z * ty), b + w * ty + (z * tx - x * tz),
+                    c + w * tz + (x * ty - y * tx)))
+    pos = tuple((float(p[0]), float(p[1]), float(p[2])) for p in positions)
+    return Kinematics(pos, tuple(vel))
 
 
 @dataclass
@@ -139,17 +176,24 @@ class RelayCounters:
 
 @dataclass
 class Relay:
-    """Schedules the packets sent at each step and hands out those due at a step."""
+    """Schedules the packets sent at each step and hands out those due at a step.
+
+    The medium interface (shared with the acoustic channel): `submit(step, packets,
+    kinematics)` once per step, after every vehicle's step k; `due(step)`; `holds(packet)`
+    (the medium has not decided every delivery of it yet); `pop_records()` (frame records
+    decided at the last submit); `counters`, `in_flight`, `uses_positions`."""
 
     links: LinkModel
     counters: RelayCounters = field(default_factory=RelayCounters)
+    uses_positions = False     # the delay models do not depend on where the vehicles are
 
     def __post_init__(self):
         self._due: dict[int, list[tuple[int, Packet]]] = defaultdict(list)
 
-    def submit(self, step: int, packets: list[Packet]) -> list[tuple[Packet, int, int]]:
+    def submit(self, step: int, packets: list[Packet],
+               kinematics: Kinematics | None = None) -> list[tuple[Packet, int, int]]:
         """All packets sent at `step` (by every agent), in any order; returns what was
-        scheduled, as (packet, receiver, delivery step)."""
+        scheduled, as (packet, receiver, delivery step). Every packet is decided at once."""
         scheduled = []
         for p in sorted(packets, key=Packet.order_key):
             self.counters.received += 1
@@ -184,3 +228,11 @@ class Relay:
     @property
     def in_flight(self) -> int:
         return sum(len(v) for v in self._due.values())
+
+    def holds(self, packet: Packet) -> bool:
+        """False: the delay models decide every delivery of a packet when it is submitted."""
+        return False
+
+    def pop_records(self) -> list:
+        """No frame records: the delay models have no frames."""
+        return []
