@@ -1,8 +1,8 @@
 """Conversions between the ROS-free dataclasses and ROS messages: packets both ways, vehicle
 statuses (duck-typed, so this adapter needs no vehicle package) to VehicleStatus and Odometry
-and back to fields, points to a nav_msgs/Path. Times come from the integer `step`, never from
-a header stamp: docs/interfaces.md, "Time on the wire". ROS message classes are imported
-inside the functions, so the module imports without ROS.
+and back to fields, acoustic frame records both ways, points to a nav_msgs/Path. Times come
+from the integer `step`, never from a header stamp: docs/interfaces.md, "Time on the wire".
+ROS message classes are imported inside the functions, so the module imports without ROS.
 """
 from __future__ import annotations
 
@@ -11,10 +11,12 @@ from typing import Any
 
 import numpy as np
 
+from cpf_coordination.acoustic.records import FrameRecord
 from cpf_coordination.packets import Kind, Packet
 
 __all__ = ["time_msg", "time_float", "packet_to_msg", "msg_to_packet", "packet_from",
-           "status_to_msg", "status_fields", "odometry_from_status", "path_msg"]
+           "status_to_msg", "status_fields", "frame_log_msg", "frame_records",
+           "odometry_from_status", "path_msg"]
 
 _NS = 1_000_000_000
 
@@ -205,6 +207,30 @@ def status_fields(msg, dt: float | None = None) -> dict[str, Any]:
         rx_rejected=int(msg.rx_rejected),
         saturated=bool(msg.saturated),
     )
+
+
+# --- FrameLog (acoustic channel) --------------------------------------------------------------
+
+def frame_log_msg(step: int, dt: float, records: list[FrameRecord]):
+    """The frame records decided when step `step` closed -> cpf_msgs/FrameLog."""
+    from cpf_msgs.msg import FrameLog  # lazy: no ROS at import
+    from cpf_msgs.msg import FrameRecord as FrameRecordMsg
+
+    m = FrameLog(step=int(step))
+    m.header.stamp = time_msg(step * dt)
+    m.frames = [FrameRecordMsg(
+        sender=r.sender, receiver=r.receiver, kind=r.kind, sequence=r.sequence, step=r.step,
+        t_send=float(r.t_send), t_arrive=float(r.t_arrive), distance=float(r.distance),
+        duration=float(r.duration), mac_wait=float(r.mac_wait), outcome=r.outcome,
+        decided=r.decided) for r in records]
+    return m
+
+
+def frame_records(msg) -> list[FrameRecord]:
+    """cpf_msgs/FrameLog -> its FrameRecords, every field exactly as sent."""
+    return [FrameRecord(int(f.sender), int(f.receiver), int(f.kind), int(f.sequence),
+                        int(f.step), f.t_send, f.t_arrive, f.distance, f.duration, f.mac_wait,
+                        int(f.outcome), int(f.decided)) for f in msg.frames]
 
 
 # --- nav_msgs ----------------------------------------------------------------------------------

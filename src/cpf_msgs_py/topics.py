@@ -12,6 +12,7 @@ CONTROL = "/cpf/control"
 SCENARIO = "/cpf/scenario"
 CLOCK = "/clock"
 RELAY_STATS = "/relay/stats"
+RELAY_FRAMES = "/relay/frames"   # acoustic channel: the frames decided at each step
 READY_STEP = -1           # Ack.step of the start-up handshake
 RECORDER = "recorder"     # participant name of the recorder in the handshake
 RELAY = "relay"
@@ -78,7 +79,8 @@ def run_topics(vehicles: list[str]) -> list[tuple[str, str]]:
     """(topic, type) of every topic of a run with these vehicles."""
     out = [(CLOCK, "rosgraph_msgs/msg/Clock"), (STEP, "cpf_msgs/msg/Step"),
            (ACK, "cpf_msgs/msg/Ack"), (CONTROL, "cpf_msgs/msg/RunControl"),
-           (SCENARIO, "std_msgs/msg/String"), (RELAY_STATS, "cpf_msgs/msg/RelayStats")]
+           (SCENARIO, "std_msgs/msg/String"), (RELAY_STATS, "cpf_msgs/msg/RelayStats"),
+           (RELAY_FRAMES, "cpf_msgs/msg/FrameLog")]
     for v in vehicles:
         out += vehicle_topics(v)
     return out

@@ -18,6 +18,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RunControl.msg"
   "msg/RelayStats.msg"
   "msg/Delivery.msg"
+  "msg/FrameRecord.msg"
+  "msg/FrameLog.msg"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 

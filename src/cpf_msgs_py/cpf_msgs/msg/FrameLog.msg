@@ -1,0 +1,6 @@
+# The acoustic frames the relay decided when it closed one lockstep step (published only when
+# non-empty; a run's frames.csv is these records in step order).
+
+std_msgs/Header header  # stamp = sim time of the step (rounded to ns)
+int64 step              # the step closed
+FrameRecord[] frames
