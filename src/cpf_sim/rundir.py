@@ -1,4 +1,5 @@
-"""The run folder's results (SPEC section 6): summary.json, series.npz and the figures.
+"""The run folder's results (SPEC section 6): summary.json, series.npz and the figures, and
+over the acoustic channel frames.csv, summary.json's `channel` section and fig_channel.png.
 
 One function for both modes: the in-process run writes them from the series it computed,
 a distributed run (and `cpf bag plot`) from the series rebuilt from its recording, so the
@@ -10,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .analysis import summarize, write_summary
+from .channel import channel_summary, write_frames_csv
 from .scenario import Scenario
 from .series import RunSeries
 
@@ -22,14 +24,24 @@ def write_run_folder(out: Path, scenario: Scenario, series: RunSeries, mode: str
     # matplotlib takes ~0.5 s to import: only when figures are written, not for
     # `cpf-run --help` or a refused scenario
     from .plots import write_figures
+    from .plots_channel import write_channel_figure
 
     summary = summarize(series, scenario=scenario.name, mode=mode, seed=scenario.seed,
                         t_final=scenario.t_final, edges=list(scenario.graph.edges),
                         offsets=scenario.offsets, windows=scenario.windows, wall_s=wall,
                         policy=scenario.trigger_policy.name,
                         bounded=scenario.trigger_policy.bounded, limits=scenario.divergence)
+    acoustic = scenario.acoustic
+    if acoustic is not None:
+        summary["channel"] = channel_summary(
+            series, edges=list(scenario.graph.edges), t_final=scenario.t_final,
+            tau_bar=scenario.delay.tau_bar, tau_max=scenario.delay.tau_max,
+            max_speed=acoustic.max_speed)
+        write_frames_csv(out / "frames.csv", series)
     write_summary(out / "summary.json", summary)
     series.save(out / "series.npz")
     write_figures(series, out, edges=list(scenario.graph.edges), offsets=scenario.offsets,
                   title=scenario.name, windows=scenario.windows)
+    if acoustic is not None:
+        write_channel_figure(series, out, sound_speed=acoustic.sound_speed, title=scenario.name)
     return summary

@@ -12,6 +12,8 @@ from typing import Callable
 
 import numpy as np
 
+from cpf_coordination.links import kinematics
+
 from .divergence import DivergenceMonitor
 from .scenario import Scenario
 from .series import RunSeries, SeriesBuilder
@@ -39,15 +41,20 @@ def run_inprocess(scenario: Scenario, progress: Progress | None = None,
     steps = scenario.n_steps
     for k in range(scenario.n_steps):
         inbox = relay.due(k)
-        sent_now = []
+        sent_now, statuses = [], []
         for rt in runtimes:
             sent, status = rt.step(k, inbox.get(rt.index, []))
             builder.add_status(status)
+            statuses.append(status)
             gamma[rt.index], pf[rt.index] = status.gamma, status.pf_error
             for p in sent:
                 builder.add_packet(k, p)
             sent_now += sent
-        relay.submit(k, sent_now)
+        # the acoustic channel needs where every vehicle is at t_k, as the relay has it
+        kin = kinematics([s.position for s in statuses], [s.orientation for s in statuses],
+                         [s.linear_velocity for s in statuses]) if relay.uses_positions else None
+        relay.submit(k, sent_now, kin)
+        builder.add_frames(relay.pop_records())
         diverged = monitor.observe(k * scenario.dt, gamma, pf)
         if observer:
             observer(k, runtimes, sent_now)

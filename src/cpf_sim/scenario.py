@@ -1,7 +1,8 @@
 """Scenario files: load, apply `--set` overrides, validate everything before anything runs.
 
 A `Scenario` holds the checked configuration and builds the ROS-free pieces that the runners
-and nodes use: one `VehicleRuntime` per agent and the `Relay` of the medium. Every error is a
+and nodes use: one `VehicleRuntime` per agent and the medium (the `Relay` of the delay models
+or the `AcousticChannel`). Every error is a
 `ConfigError` naming the file, the key, the value and what was expected.
 """
 from __future__ import annotations
@@ -12,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cpf_coordination.acoustic import AcousticChannel, AcousticConfig
 from cpf_coordination.communication import CommunicationLogic
 from cpf_coordination.config import Section
 from cpf_coordination.delay_protocol import DelayProtocol
@@ -65,7 +67,7 @@ class Scenario:
     graph: Graph
     offsets: np.ndarray
     estimator: EstimatorModel
-    links: LinkModel
+    links: LinkModel | AcousticConfig     # the medium's configuration
     delay: DelayProtocol | None
     windows: dict[str, tuple[float, float]]
     divergence: DivergenceLimits
@@ -112,9 +114,17 @@ class Scenario:
         priors = self.priors()
         return [self.runtime(i, priors) for i in range(len(self.specs))]
 
-    def relay(self) -> Relay:
+    @property
+    def acoustic(self) -> AcousticConfig | None:
+        """The acoustic channel's configuration (None: the medium is the delay models)."""
+        return self.links if isinstance(self.links, AcousticConfig) else None
+
+    def relay(self) -> Relay | AcousticChannel:
+        """A fresh medium, seeded with the scenario's seed (one per runner)."""
+        if self.acoustic is not None:
+            return AcousticChannel(self.acoustic, self.graph, self.dt, self.seed)
         return Relay(LinkModel(self.graph, self.dt, dict(self.links.delays), self.links.loss,
-                               self.seed))
+                               self.seed, self.links.burst))
 
 
 def load_scenario(path: Path | str | None = None, overrides: list[str] = (),

@@ -1,8 +1,20 @@
-"""The communication part of a scenario: the trigger policy and the links (delay models,
-loss, the delayed protocol's tau_bar). Every error names the file, key, value and what was
-expected (`ConfigError`)."""
+"""The communication part of a scenario: the trigger policy and the medium (per-direction
+delay models with Bernoulli and burst loss, or the acoustic channel) with the delayed
+protocol's tau_bar. Every error names the file, key, value and what was expected
+(`ConfigError`); the acoustic keys and the tau_bar they derive: docs/acoustic.md."""
 from __future__ import annotations
 
+import math
+
+from cpf_coordination.acoustic import (
+    MACKENZIE_RANGE,
+    MODULATIONS,
+    AcousticConfig,
+    ModemParams,
+    Tdma,
+    channel_bounds,
+    mackenzie_sound_speed,
+)
 from cpf_coordination.config import Section
 from cpf_coordination.delay_protocol import DelayProtocol
 from cpf_coordination.graph import Graph
@@ -14,6 +26,8 @@ from cpf_coordination.links import (
     SinusoidDelay,
     UniformDelay,
 )
+from cpf_coordination.loss import GilbertElliott
+from cpf_coordination.packets import Kind
 from cpf_coordination.triggers import (
     POLICIES,
     DecayingThreshold,
@@ -83,6 +97,10 @@ def _delay_model(s: Section) -> DelayModel:
 
 
 def links_config(section: Section, graph: Graph, names: list[str], dt: float):
+    """links: (the medium's configuration, the delayed protocol or None). `medium: links`
+    (default): per-direction delay models; `medium: acoustic`: the acoustic channel."""
+    if section.choice("medium", ("links", "acoustic"), "links") == "acoustic":
+        return _acoustic_links(section, graph, names, dt)
     default = _delay_model(section.section("delay", {"model": "none"}))
     delays = {}
     for i, j in graph.edges:
@@ -99,7 +117,7 @@ def links_config(section: Section, graph: Graph, names: list[str], dt: float):
     loss = section.number("loss", 0.0, minimum=0.0, maximum=1.0)
     if loss >= 1.0:
         raise section.error("loss", loss, "a probability below 1")
-    links = LinkModel(graph, dt, delays, loss, seed=0)
+    links = LinkModel(graph, dt, delays, loss, seed=0, burst=_burst(section))
     delay = None
     if links.has_delay:
         tau_bar = section.number("tau_bar", nonnegative=True)
@@ -117,3 +135,97 @@ def links_config(section: Section, graph: Graph, names: list[str], dt: float):
         section.raw("tau_bar", None)
     section.finish()
     return links, delay
+
+
+def _burst(section: Section) -> GilbertElliott | None:
+    """links.burst: the Gilbert-Elliott chain of every direction (absent: no burst loss)."""
+    if not section.has("burst"):
+        return None
+    s = section.section("burst")
+    p = [s.number("p_good_bad", minimum=0.0, maximum=1.0),
+         s.number("p_bad_good", minimum=0.0, maximum=1.0),
+         s.number("loss_good", 0.0, minimum=0.0, maximum=1.0),
+         s.number("loss_bad", 1.0, minimum=0.0, maximum=1.0)]
+    s.finish()
+    if p[0] > 0 and p[1] == 0:
+        raise s.error("p_bad_good", p[1], "a number > 0 when p_good_bad > 0 (else the "
+                      "bad state never ends)")
+    return GilbertElliott(*p)
+
+
+def _sound_speed(s: Section) -> float:
+    """acoustic.sound_speed: a number (m/s), or {temperature, salinity, depth} for
+    Mackenzie's (1981) formula within its range of validity."""
+    raw = s.raw("sound_speed", 1500.0)
+    if not isinstance(raw, dict):
+        return s.number("sound_speed", 1500.0, positive=True)
+    w = s.section("sound_speed")
+    args = {k: w.number(k, minimum=lo, maximum=hi) for k, (lo, hi) in MACKENZIE_RANGE.items()}
+    w.finish()
+    return mackenzie_sound_speed(**args)
+
+
+def _modem(s: Section) -> ModemParams:
+    modem = ModemParams(
+        bit_rate=s.number("bit_rate", positive=True),
+        header_bytes=s.integer("header_bytes", 0, minimum=0),
+        carrier_khz=s.number("carrier_khz", positive=True),
+        bandwidth_khz=s.number("bandwidth_khz", positive=True),
+        source_level=s.number("source_level"),
+        modulation=s.choice("modulation", MODULATIONS, "psk"))
+    if modem.bandwidth_khz >= 2.0 * modem.carrier_khz:
+        raise s.error("bandwidth_khz", modem.bandwidth_khz,
+                      f"less than twice the carrier ({modem.carrier_khz:g} kHz)")
+    s.finish()
+    return modem
+
+
+def _tdma(s: Section, modem: ModemParams, n: int, max_range: float, c: float) -> Tdma:
+    """acoustic.tdma: {slot, guard (default: max_range / c)}; the slot must hold the longest
+    frame and the guard, or no frame could ever be sent."""
+    guard = s.number("guard", max_range / c, nonnegative=True)
+    slot = s.number("slot", positive=True)
+    longest = modem.kind_airtime(Kind.DATA)
+    if slot < longest + guard:
+        raise s.error("slot", slot, f">= {longest + guard:.6g} s: the longest frame (DATA, "
+                      f"{longest:.6g} s at {modem.bit_rate:g} bps) plus the guard "
+                      f"({guard:.6g} s), or no frame is ever sent and no delay bound holds")
+    s.finish()
+    return Tdma(slot, guard, n)
+
+
+def _acoustic_links(section: Section, graph: Graph, names: list[str], dt: float):
+    a = section.section("acoustic")
+    c = _sound_speed(a)
+    max_range = a.number("max_range", positive=True)
+    max_speed = a.number("max_speed", 5.0, positive=True)
+    if max_speed >= c:
+        raise a.error("max_speed", max_speed, f"a speed below the sound speed {c:g} m/s")
+    noise = a.section("noise", {})
+    shipping = noise.number("shipping", 0.5, minimum=0.0, maximum=1.0)
+    wind = noise.number("wind", 5.0, nonnegative=True)
+    noise.finish()
+    modem = _modem(a.section("modem"))
+    tdma = _tdma(a.section("tdma"), modem, graph.n, max_range, c) if a.has("tdma") else None
+    backoff = a.number("backoff", 0.0, nonnegative=True)
+    if tdma is not None and backoff > 0:
+        raise a.error("backoff", backoff, "0 with tdma (the slots order the transmissions; "
+                      "backoff is for random access)")
+    config = AcousticConfig(c, max_range, max_speed, modem,
+                            spreading=a.number("spreading", 1.5, minimum=1.0, maximum=2.0),
+                            shipping=shipping, wind=wind, tdma=tdma, backoff=backoff,
+                            burst=_burst(section))
+    a.finish()
+    bounds = channel_bounds(config, graph, dt)
+    tau_bar = section.number("tau_bar", bounds.tau_bar, nonnegative=True)
+    if not math.isfinite(bounds.tau_bar) or tau_bar < bounds.tau_bar - 1e-12:
+        i, l = bounds.worst
+        raise section.error(
+            "tau_bar", tau_bar,
+            f">= {bounds.tau_bar:.6g} (or leave it out, and the loader uses that): "
+            f"{names[l]}'s echo to {names[i]} may wait {bounds.echo_wait:.6g} s in its queue, "
+            f"plus echo airtime {bounds.airtime_echo:.6g} s, minus DATA airtime "
+            f"{bounds.airtime_data:.6g} s, plus motion {bounds.motion:.3g} s, plus one step "
+            f"dt = {dt:g} s, so that every echo arrives before the agreed switch")
+    section.finish()
+    return config, DelayProtocol(tau_bar=tau_bar, tau_max=bounds.tau_max, dt=dt)

@@ -6,7 +6,7 @@ allocated once (the number of steps is known before the run starts) and filled s
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import astuple, dataclass, field, is_dataclass
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +27,11 @@ VECTOR_FIELDS = {"position": 3, "desired": 3}
 
 PACKET_DTYPE = np.dtype([("step", "i8"), ("t", "f8"), ("sender", "i8"), ("receiver", "i8"),
                          ("sequence", "i8"), ("kind", "i8")])
+# one acoustic frame at one addressee (cpf_coordination.acoustic.FrameRecord, field for field)
+FRAME_DTYPE = np.dtype([("sender", "i8"), ("receiver", "i8"), ("kind", "i8"),
+                        ("sequence", "i8"), ("step", "i8"), ("t_send", "f8"),
+                        ("t_arrive", "f8"), ("distance", "f8"), ("duration", "f8"),
+                        ("mac_wait", "f8"), ("outcome", "i8"), ("decided", "i8")])
 
 
 def neighbour_pairs(edges) -> np.ndarray:
@@ -47,6 +52,8 @@ class RunSeries:
     pairs: np.ndarray                             # (P, 2) (holder, subject) of the pair fields
     lost: int = 0                                 # deliveries dropped by the link model
     meta: dict = field(default_factory=dict)
+    # acoustic channel: every frame decided, in the order decided (empty for delay models)
+    frames: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=FRAME_DTYPE))
 
     def __getattr__(self, name: str) -> np.ndarray:
         try:
@@ -57,14 +64,16 @@ class RunSeries:
     def save(self, path: Path) -> None:
         np.savez_compressed(path, names=np.array(self.names), dt=self.dt, t=self.t,
                             packets=self.packets, pairs=self.pairs, lost=self.lost,
-                            **{f"data_{k}": v for k, v in self.data.items()})
+                            frames=self.frames, **{f"data_{k}": v for k, v in self.data.items()})
 
     @classmethod
     def load(cls, path: Path) -> "RunSeries":
         with np.load(path) as z:
             data = {k[5:]: z[k] for k in z.files if k.startswith("data_")}
+            frames = z["frames"] if "frames" in z.files else np.zeros(0, dtype=FRAME_DTYPE)
             return cls(names=[str(n) for n in z["names"]], dt=float(z["dt"]), t=z["t"],
-                       data=data, packets=z["packets"], pairs=z["pairs"], lost=int(z["lost"]))
+                       data=data, packets=z["packets"], pairs=z["pairs"], lost=int(z["lost"]),
+                       frames=frames)
 
 
 class SeriesBuilder:
@@ -85,6 +94,7 @@ class SeriesBuilder:
         self.data.update({f: np.full((n_steps, n, d), np.nan) for f, d in VECTOR_FIELDS.items()})
         self.filled = np.zeros((n_steps, n), dtype=bool)
         self.packets: list[tuple] = []
+        self.frames: list[tuple] = []
         self.lost = 0
 
     def add_status(self, s: VehicleStatus) -> None:
@@ -107,6 +117,10 @@ class SeriesBuilder:
     def add_packet(self, step: int, p: Packet) -> None:
         self.packets.append((step, p.stamp, p.sender, p.receiver, p.sequence, int(p.kind)))
 
+    def add_frames(self, records) -> None:
+        """Frame records (`FrameRecord`s, or tuples of their fields), in the order decided."""
+        self.frames += [astuple(r) if is_dataclass(r) else tuple(r) for r in records]
+
     def finish(self, steps: int | None = None) -> RunSeries:
         """The series of steps 0 .. steps - 1 (default: every step); each must be complete."""
         steps = self.n_steps if steps is None else steps
@@ -118,4 +132,6 @@ class SeriesBuilder:
         packets = np.array(sorted(p for p in self.packets if p[0] < steps), dtype=PACKET_DTYPE)
         data = {f: v[:steps] for f, v in self.data.items()}
         t = np.arange(steps) * self.dt
-        return RunSeries(self.names, self.dt, t, data, packets, self.pairs, self.lost)
+        frames = np.array([f for f in self.frames if f[-1] < steps], dtype=FRAME_DTYPE)
+        return RunSeries(self.names, self.dt, t, data, packets, self.pairs, self.lost,
+                         frames=frames)

@@ -2,7 +2,8 @@
 
 `/cpf/scenario` gives the scenario (dt, names, steps); every `/<vehicle>/status` one sample
 (t = step * dt exactly), every `/<vehicle>/packets` message one packet (the relay's acceptance
-rule), the last `/relay/stats` the lost count, `/cpf/control` how the run ended. The run
+rule), the last `/relay/stats` the lost count, `/relay/frames` the acoustic frame records,
+`/cpf/control` how the run ended. The run
 folder's summary.json, series.npz and figures are then written by the same code as the
 in-process mode (`cpf_sim.rundir`), so a distributed run and a re-plot of its recording
 produce identical summary.json.
@@ -13,13 +14,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
-from cpf_msgs.msg import CoordinationPacket, RelayStats, RunControl
+from cpf_msgs.msg import CoordinationPacket, FrameLog, RelayStats, RunControl
 from cpf_msgs.msg import VehicleStatus as VehicleStatusMsg
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 
 from cpf_msgs_py import topics
-from cpf_msgs_py.convert import packet_from, status_fields
+from cpf_msgs_py.convert import frame_records, packet_from, status_fields
 from cpf_sim.rundir import write_run_folder
 from cpf_sim.scenario import Scenario, scenario_from_dict
 from cpf_sim.series import RunSeries, SeriesBuilder
@@ -98,6 +99,9 @@ def _series_builder(bag: Bag, scenario: Scenario,
     stats = by_topic[topics.RELAY_STATS]
     if stats:
         builder.lost = int(deserialize_message(stats[-1][1], RelayStats).lost)
+    logs = [deserialize_message(data, FrameLog) for _t, data in by_topic[topics.RELAY_FRAMES]]
+    for log in sorted(logs, key=lambda m: m.step):       # the order the relay decided them
+        builder.add_frames(frame_records(log))
     return builder
 
 
@@ -152,7 +156,7 @@ def _rebuild(bag: Bag, base_dir: Path | str | None
     """(scenario, series, wall time) of a recording; raises IncompleteRecording, naming the
     first missing status, when the recording does not hold the whole run."""
     scenario = _scenario(bag, base_dir)
-    names = [topics.STEP, topics.CONTROL, topics.RELAY_STATS]
+    names = [topics.STEP, topics.CONTROL, topics.RELAY_STATS, topics.RELAY_FRAMES]
     for name in scenario.names:
         names += [topics.status_topic(name), topics.packets_topic(name)]
     by_topic = _messages_by_topic(bag, names)

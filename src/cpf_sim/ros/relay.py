@@ -1,9 +1,10 @@
 """The relay node: the communication medium of a run (topology, delays, loss, all seeded).
 
-It only moves data: scheduling is `cpf_coordination.links.Relay`, the very object the
-in-process runner uses. A vehicle's status k acknowledges step k and announces its packets;
-with all of them in, the relay publishes the Deliveries due at k+1 (the senders' messages,
-unchanged) and Ack{k} (docs/architecture.md, "One step, through both runners").
+It only moves data: scheduling is the scenario's medium (`cpf_coordination.links.Relay` or the
+acoustic channel), the very object the in-process runner uses. A vehicle's status k
+acknowledges step k, announces its packets and gives its position; with all of them in, the
+relay publishes the Deliveries due at k+1 (the senders' messages, unchanged), the acoustic
+frames decided, and Ack{k} (docs/architecture.md, "One step, through both runners").
 
     python -m cpf_sim.ros.relay --ros-args -p scenario_file:=run/scenario.yaml
 """
@@ -15,13 +16,14 @@ import time
 from collections import Counter, defaultdict
 
 import numpy as np
-from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RelayStats, VehicleStatus
+from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, FrameLog, RelayStats, VehicleStatus
 from rclpy.node import Node
 
 from cpf_coordination.config import ConfigError
+from cpf_coordination.links import kinematics
 from cpf_coordination.packets import Kind, Packet
 from cpf_msgs_py import topics
-from cpf_msgs_py.convert import packet_from, time_msg
+from cpf_msgs_py.convert import frame_log_msg, packet_from, time_msg
 from cpf_sim.divergence import DivergenceMonitor
 from cpf_sim.scenario import load_run_scenario
 
@@ -50,6 +52,8 @@ class RelayNode(Node):
         self.monitor = DivergenceMonitor(scenario.divergence, scenario.graph.edges,
                                          scenario.offsets)
         self.errors: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        # the acoustic channel: every vehicle's (position, attitude, body velocity) per step
+        self.poses: dict[int, list] = defaultdict(lambda: [None] * len(self.names))
         self.malformed = 0
         self.closed_at = None          # wall time the last step closed (None: not started)
         self.last_stats = None
@@ -59,6 +63,7 @@ class RelayNode(Node):
                            for n in self.names}
         self.ack_pub = self.create_publisher(Ack, topics.ACK, lockstep)
         self.stats_pub = self.create_publisher(RelayStats, topics.RELAY_STATS, lockstep)
+        self.frames_pub = self.create_publisher(FrameLog, topics.RELAY_FRAMES, lockstep)
         self.packet_subs = [
             self.create_subscription(CoordinationPacket, topics.packets_topic(n),
                                      lambda m, n=n: self.on_packet(n, m), lockstep)
@@ -76,6 +81,9 @@ class RelayNode(Node):
                            self.readers) for n, p in self.inbox_pubs.items()]
         out.append(Requirement(f"{topics.RELAY_STATS} readers",
                                self.stats_pub.get_subscription_count, self.readers))
+        if self.readers > 1:          # the recorder reads the frame records
+            out.append(Requirement(f"{topics.RELAY_FRAMES} readers",
+                                   self.frames_pub.get_subscription_count, 1))
         out += [Requirement(f"{s.topic_name} writer", s.get_publisher_count, 1)
                 for s in self.packet_subs + self.status_subs]
         return out
@@ -103,6 +111,9 @@ class RelayNode(Node):
         gamma, pf = self.errors.setdefault(msg.step, (np.empty(n), np.empty(n)))
         i = self.names.index(vehicle)
         gamma[i], pf[i] = msg.gamma, msg.pf_error
+        if self.relay.uses_positions:
+            p, q, v = msg.position, msg.orientation, msg.linear_velocity
+            self.poses[msg.step][i] = ((p.x, p.y, p.z), (q.w, q.x, q.y, q.z), (v.x, v.y, v.z))
         self.try_close()
 
     def step_complete(self, k: int) -> bool:
@@ -114,11 +125,13 @@ class RelayNode(Node):
         """Close every step whose acks and announced packets are all in."""
         while self.step_complete(k := self.step):
             sent = self.packets.pop(k, [])
-            for p, _receiver, _due in self.relay.submit(k, sent):
+            for p, _receiver, _due in self.relay.submit(k, sent, self.kinematics(k)):
                 self.pending[p] += 1
-            for p in sent:
-                if not self.pending[p]:          # lost or refused on every link
-                    self.messages.pop(p, None)
+            for p in list(self.messages):       # lost or refused on every link
+                self.release(p)
+            records = self.relay.pop_records()
+            if records:
+                self.frames_pub.publish(frame_log_msg(k, self.dt, records))
             deliveries = [self.deliver(k + 1, name, packets) for name, packets in
                           zip(self.names, self.due_per_vehicle(k + 1), strict=True)]
             self.publish_stats(k)
@@ -135,6 +148,19 @@ class RelayNode(Node):
                 self.counts.pop((k, n), None)
             self.step = k + 1
 
+    def kinematics(self, k: int):
+        """Every vehicle's kinematics at t_k from its status k (acoustic channel only)."""
+        if not self.relay.uses_positions:
+            return None
+        pos, att, vel = zip(*self.poses.pop(k), strict=True)
+        return kinematics(pos, att, vel)
+
+    def release(self, p: Packet) -> None:
+        """Forget a packet's message once nothing of it is due or undecided in the medium."""
+        if not self.pending[p] and not self.relay.holds(p):
+            self.pending.pop(p, None)
+            self.messages.pop(p, None)
+
     def due_per_vehicle(self, step: int) -> list[list[Packet]]:
         due = self.relay.due(step)
         return [due.get(i, []) for i in range(len(self.names))]
@@ -146,8 +172,7 @@ class RelayNode(Node):
                 Delivery(step=step, packets=[self.messages[p] for p in packets]))
         for p in packets:
             self.pending[p] -= 1
-            if self.pending[p] == 0:
-                del self.pending[p], self.messages[p]
+            self.release(p)
         return len(packets)
 
     def publish_stats(self, k: int, waiting_for: list[str] | None = None) -> None:
