@@ -206,7 +206,9 @@ def _acoustic_links(section: Section, graph: Graph, names: list[str], dt: float)
     wind = noise.number("wind", 5.0, nonnegative=True)
     noise.finish()
     modem = _modem(a.section("modem"))
-    tdma = _tdma(a.section("tdma"), modem, graph.n, max_range, c) if a.has("tdma") else None
+    # tdma absent or null (`--set links.acoustic.tdma=null`): random access
+    tdma = _tdma(a.section("tdma"), modem, graph.n, max_range, c) \
+        if a.raw("tdma", None) is not None else None
     backoff = a.number("backoff", 0.0, nonnegative=True)
     if tdma is not None and backoff > 0:
         raise a.error("backoff", backoff, "0 with tdma (the slots order the transmissions; "
