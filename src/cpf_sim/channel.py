@@ -66,15 +66,26 @@ def _addressed(series: RunSeries, edges: Sequence[tuple[int, int]]) -> int:
                for s, r in zip(p["sender"].tolist(), p["receiver"].tolist(), strict=True))
 
 
+def _motion(series: RunSeries) -> tuple[float | None, float | None]:
+    """Largest speed and acceleration of any vehicle, from the positions' first and second
+    differences over the steps (None: too few steps)."""
+    pos, dt = np.asarray(series.data["position"], dtype=float), series.dt
+    if len(pos) < 3:
+        return None, None
+    speed = np.linalg.norm(np.diff(pos, axis=0), axis=2) / dt
+    accel = np.linalg.norm(np.diff(pos, n=2, axis=0), axis=2) / dt ** 2
+    return _num(np.nanmax(speed)), _num(np.nanmax(accel))
+
+
 def channel_summary(series: RunSeries, *, edges: Sequence[tuple[int, int]], t_final: float,
-                    tau_bar: float, tau_max: float, max_speed: float) -> dict:
+                    tau_bar: float, tau_max: float, max_speed: float,
+                    sound_speed: float) -> dict:
     """summary.json's `channel` section."""
     f, dt = series.frames, series.dt
     delivered = f[f["outcome"] == int(Outcome.DELIVERED)]
     sent = f[np.isfinite(f["t_send"])]
     queued = f["step"] * dt
-    pos = np.asarray(series.data["position"], dtype=float)
-    speed = np.linalg.norm(np.diff(pos, axis=0), axis=2) / dt if len(pos) > 1 else np.zeros(0)
+    speed, accel = _motion(series)
     margins = echo_margins(series, tau_bar)
     airtime = {}
     for i, name in enumerate(series.names):         # one transmission per (sender, start)
@@ -97,8 +108,12 @@ def channel_summary(series: RunSeries, *, edges: Sequence[tuple[int, int]], t_fi
         "tau_max": float(tau_max),
         "echo_margin_min": _num(np.min(margins)) if margins.size else None,
         "echo_late": int(np.count_nonzero(margins < -TIME_TOL)),
-        "speed_max": _num(np.nanmax(speed)) if np.isfinite(speed).any() else None,
+        "speed_max": speed,
         "max_speed": float(max_speed),
+        "accel_max": accel,
+        # the arrival error of extrapolating both ends over less than a step (eq. (A3))
+        "arrival_error_bound": None if accel is None else
+        accel * dt ** 2 / (sound_speed - max_speed),
     }
 
 

@@ -85,6 +85,7 @@ def _outcome_panel(ax, series: RunSeries, links) -> None:
     ax.set_xlabel("frames")
     ax.set_title("outcomes per link", fontsize=10)
     ax.grid(True, axis="x", alpha=0.3)
+    ax.set_xlim(0, 1.35 * max(1.0, float(left.max(initial=0.0))))   # room for the legend
     ax.legend(fontsize=7, loc="lower right", framealpha=0.85)
 
 

@@ -1,7 +1,7 @@
 """The delay bounds the delayed protocol needs over the acoustic channel: the longest one-way
 delay tau_max (the echo timeout) and the echo-before-switch asymmetry tau_bar, derived from
 the queue discipline, the airtimes, TDMA, the maximum range and the vehicles' speed bound.
-Derivation: docs/acoustic.md, "tau_bar and tau_max", eqs. (A4)-(A7).
+Derivation: docs/acoustic.md, "τ̄ and τ_max", eqs. (A6)-(A9).
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ __all__ = ["ChannelBounds", "channel_bounds", "queue_wait_max"]
 
 def queue_wait_max(config: AcousticConfig, degree: int, kind: Kind) -> float:
     """Longest wait (s) of a frame of `kind` in the queue of a vehicle with `degree`
-    neighbours, from its queueing to the start of its transmission (eqs. (A4), (A5))."""
+    neighbours, from its queueing to the start of its transmission (eqs. (A6), (A7))."""
     m = config.modem
     a_data, a_echo = m.kind_airtime(Kind.DATA), m.kind_airtime(Kind.ECHO)
     own = m.kind_airtime(kind)
@@ -43,7 +43,7 @@ class ChannelBounds:
 
 
 def channel_bounds(config: AcousticConfig, graph: Graph, dt: float) -> ChannelBounds:
-    """The bounds of eqs. (A6)-(A7) for this configuration and graph."""
+    """The bounds of eqs. (A8)-(A9) for this configuration and graph."""
     m, c = config.modem, config.sound_speed
     a_data, a_echo = m.kind_airtime(Kind.DATA), m.kind_airtime(Kind.ECHO)
     degree = [len(graph.neighbours(i)) for i in range(graph.n)]

@@ -47,7 +47,7 @@ def arrival_delay(offset: tuple[float, float, float], velocity: tuple[float, flo
 def thorp_absorption(f_khz: float) -> float:
     """Absorption coefficient (dB/km) at f kHz, Thorp's formula (W. H. Thorp, "Analytic
     description of the low-frequency attenuation coefficient", J. Acoust. Soc. Am. 42(1), 270
-    (1967)), in the form of Stojanovic (2007), eq. (3), valid above a few hundred Hz."""
+    (1967)), in the dB/km form given by Stojanovic (2007), valid above a few hundred Hz."""
     f2 = f_khz * f_khz
     return 0.11 * f2 / (1.0 + f2) + 44.0 * f2 / (4100.0 + f2) + 2.75e-4 * f2 + 0.003
 
@@ -61,8 +61,8 @@ def transmission_loss(distance: float, f_khz: float, spreading: float) -> float:
 
 def noise_spectrum_db(f_khz: float, shipping: float, wind: float) -> float:
     """Ambient noise power spectral density (dB re 1 uPa^2/Hz) at f kHz: turbulence, shipping
-    (activity 0..1), wind (m/s) and thermal noise, summed in power (Stojanovic 2007, eq. (7),
-    after Coates 1989)."""
+    (activity 0..1), wind (m/s) and thermal noise, summed in power (the Wenz-curve model of
+    Coates 1989, as given by Stojanovic 2007)."""
     lf = math.log10(f_khz)
     turbulence = 17.0 - 30.0 * lf
     ships = 40.0 + 20.0 * (shipping - 0.5) + 26.0 * lf - 60.0 * math.log10(f_khz + 0.03)

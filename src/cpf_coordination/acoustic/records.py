@@ -1,7 +1,8 @@
 """What became of each frame at each of its addressees: the rows of a run folder's frames.csv.
 
 The relay publishes them (cpf_msgs/FrameLog) and the in-process runner collects them, from the
-same channel code, so both modes write the same frames.csv (docs/acoustic.md, "Frame records").
+same channel code, so both modes write the same frames.csv (docs/acoustic.md, "In the run
+folder").
 """
 from __future__ import annotations
 
