@@ -16,7 +16,7 @@ class BarrierParticipant(Node):
 
     def __init__(self, name: str, run_key: bytes):
         super().__init__(name, start_parameter_services=False)
-        self.participant, self.run_key = name, run_key
+        self.participant, self.run_key, self.stepped = name, run_key, False
         self.ack_pub = self.create_publisher(Ack, topics.ACK, topics.lockstep_qos())
         self.step_sub = self.create_subscription(Step, topics.STEP, self.on_step,
                                                  topics.lockstep_qos(), raw=True)
@@ -24,6 +24,7 @@ class BarrierParticipant(Node):
     def on_step(self, data):
         msg = open_signed(data, Step, self.run_key)
         if msg is not None:
+            self.stepped = True
             self.ack_pub.publish(sign(Ack(step=msg.step, participant=self.participant),
                                       self.run_key))
 
@@ -32,7 +33,8 @@ def make(name: str, keys_file: str) -> Process:
     run_key = read_keys(keys_file).run
     node = BarrierParticipant(name, run_key)
     ReadinessGate(node, name, [Requirement("a Step writer", node.step_sub.get_publisher_count, 1)],
-                  run_key=run_key, ack_readers=1, ack_pub=node.ack_pub)
+                  run_key=run_key, ack_readers=1, ack_pub=node.ack_pub,
+                  started=lambda: node.stepped)
     return Process([node], RunEnd(node, run_key).exit_status)
 
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections import Counter
@@ -143,9 +144,10 @@ def main(argv=None) -> int:
     rclpy.init()
     rogue = Rogue(args.vehicles)
     loop = LeanLoop([rogue])
-    deadline = time.monotonic() + 120.0
+    deadline = time.monotonic() + 60.0
     while rogue.step < args.from_step and time.monotonic() < deadline:
         loop.spin_once(0.05)
+    print(f"rogue: attacking from step {rogue.step}", file=sys.stderr, flush=True)
     period = args.seconds / args.rounds
     for round_ in range(args.rounds):
         rogue.attack(round_, max(1, args.replays // args.rounds))
@@ -153,9 +155,7 @@ def main(argv=None) -> int:
         while time.monotonic() < until:
             loop.spin_once(0.01)
     print("ATTACKS " + json.dumps(dict(rogue.sent)), flush=True)
-    rogue.destroy_node()
-    rclpy.try_shutdown()
-    return 0
+    os._exit(0)         # no clean-up: its reliable writers may still hold samples nobody reads
 
 
 if __name__ == "__main__":

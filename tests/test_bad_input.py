@@ -159,5 +159,7 @@ def test_two_runs_started_together_on_one_out_one_is_refused(tmp_path, attempt):
     results = sorted((p.wait(timeout=120), p.stderr.read()) for p in procs)
     (ok, _), (code, err) = results
     assert (ok, code) == (0, 2), results
-    assert "run folder refused" in err and "already holds something" in err
+    # refused at the claim ("another run is using") or just after it ("already holds")
+    assert "run folder refused" in err and ("another run is using" in err
+                                            or "already holds something" in err), err
     assert (out / "summary.json").is_file()

@@ -149,7 +149,11 @@ def test_a_forger_holding_no_key_changes_neither_gamma_nor_tx(run_dir, busy_refe
         stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         code, err = launch.finish(timeout=240)
-        out, rogue_err = rogue.communicate(timeout=60)
+        try:
+            out, rogue_err = rogue.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(rogue.pid, signal.SIGKILL)
+            out, rogue_err = rogue.communicate()
     finally:
         stop([rogue])
     assert code == 0, err[-2000:]

@@ -78,19 +78,27 @@ def test_readiness_gate_announces_once_when_every_requirement_is_met(context):
     listener = Node("gate_listener", context=context, start_parameter_services=False)
     acks = []
     listener.create_subscription(Ack, topics.ACK, acks.append, topics.lockstep_qos(), raw=True)
-    switch = {"on": False}
+    switch, started = {"on": False}, {"yes": False}
     gate = ReadinessGate(node, "auv7", [Requirement("the switch", lambda: switch["on"], 1)],
-                         run_key=KEY, ack_readers=1)
+                         run_key=KEY, ack_readers=1, started=lambda: started["yes"],
+                         repeat=0.2)
     loop = LeanLoop([node, listener])
     spin_until(loop, lambda: False, seconds=0.5)
     assert not gate.ready and acks == []                    # the switch is off
     switch["on"] = True
     assert spin_until(loop, lambda: len(acks) == 1)
-    spin_until(loop, lambda: False, seconds=0.3)
-    assert gate.ready and len(acks) == 1
     ack = open_signed(acks[0], Ack, KEY)                    # signed with the run key
     assert ack is not None and open_signed(acks[0], Ack, b"k" * 32) is None
-    assert (ack.step, ack.participant) == (topics.READY_STEP, "auv7")
+    assert (ack.step, ack.participant, ack.sent) == (topics.READY_STEP, "auv7", 1)
+    # said again until the run has started (a reader may not have matched it yet), each time
+    # with other bytes (the recorder would take a repeat for a replay)
+    assert spin_until(loop, lambda: len(acks) >= 3)
+    assert [open_signed(a, Ack, KEY).sent for a in acks[:3]] == [1, 2, 3]
+    started["yes"] = True
+    spin_until(loop, lambda: False, seconds=0.3)
+    n = len(acks)
+    spin_until(loop, lambda: False, seconds=0.6)
+    assert gate.ready and len(acks) == n                    # quiet once the run is under way
 
 
 def test_run_end_follows_the_latched_run_state(context):

@@ -19,6 +19,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RelayStats.msg"
   "msg/Delivery.msg"
   "msg/Scenario.msg"
+  "msg/FrameRecord.msg"
+  "msg/FrameLog.msg"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 

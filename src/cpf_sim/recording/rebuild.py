@@ -2,7 +2,8 @@
 
 `/cpf/scenario` gives the scenario (dt, names, steps); every `/<vehicle>/status` one sample
 (t = step * dt exactly), every `/<vehicle>/packets` message one packet (the relay's acceptance
-rule), the last `/relay/stats` the lost count, `/cpf/control` how the run ended. The run
+rule), the last `/relay/stats` the lost count, `/relay/frames` the acoustic frame records,
+`/cpf/control` how the run ended. The run
 folder's summary.json, series.npz and figures are then written by the same code as the
 in-process mode (`cpf_sim.rundir`), so a distributed run and a re-plot of its recording
 produce identical summary.json.
@@ -13,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
-from cpf_msgs.msg import CoordinationPacket, RelayStats, RunControl
+from cpf_msgs.msg import CoordinationPacket, FrameLog, RelayStats, RunControl
 from cpf_msgs.msg import Scenario as ScenarioMsg
 from cpf_msgs.msg import VehicleStatus as VehicleStatusMsg
 from rclpy.serialization import deserialize_message
@@ -21,7 +22,7 @@ from rclpy.serialization import deserialize_message
 from cpf_coordination.auth import REJECTION_REASONS
 from cpf_msgs_py import topics
 from cpf_msgs_py.acceptance import PacketAcceptance
-from cpf_msgs_py.convert import status_fields
+from cpf_msgs_py.convert import frame_records, status_fields
 from cpf_sim.rundir import write_run_folder
 from cpf_sim.runner import rejections
 from cpf_sim.scenario import Scenario, scenario_from_dict
@@ -106,6 +107,9 @@ def _series_builder(bag: Bag, scenario: Scenario,
         builder.lost = int(last.lost)
         by_reason = {r: getattr(last, f"rejected_{r}") for r in REJECTION_REASONS}
         builder.rejected = rejections(last.rejected - sum(by_reason.values()), **by_reason)
+    logs = [deserialize_message(data, FrameLog) for _t, data in by_topic[topics.RELAY_FRAMES]]
+    for log in sorted(logs, key=lambda m: m.step):       # the order the relay decided them
+        builder.add_frames(frame_records(log))
     return builder
 
 
@@ -161,7 +165,7 @@ def _rebuild(bag: Bag, base_dir: Path | str | None, allow_incomplete: bool = Fal
     that lacks statuses raises IncompleteRecording naming the first missing one, unless
     `allow_incomplete`: then the series holds the steps every vehicle completed."""
     scenario = _scenario(bag, base_dir)
-    names = [topics.STEP, topics.CONTROL, topics.RELAY_STATS]
+    names = [topics.STEP, topics.CONTROL, topics.RELAY_STATS, topics.RELAY_FRAMES]
     for name in scenario.names:
         names += [topics.status_topic(name), topics.packets_topic(name)]
     by_topic = _messages_by_topic(bag, names)

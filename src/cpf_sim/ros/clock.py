@@ -93,6 +93,9 @@ class ClockNode(Node):
     # -- the barrier -------------------------------------------------------------------------
     def on_ack(self, data: bytes):
         msg = open_signed(data, Ack, self.run_key)
+        if msg is not None and msg.step == topics.READY_STEP and self.step >= 0 \
+                and msg.participant in self.waiting_for:
+            return                  # a participant's ready announcement, repeated: not news
         if msg is None or not self.valid_ack(msg):
             self.rejected += 1
             return

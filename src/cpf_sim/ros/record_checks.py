@@ -26,7 +26,7 @@ class RecordingChecks:
     def __init__(self, names: list[str], dt: float, keys: KeySet | None):
         self.keys = keys
         self.signed = {topics.STEP, topics.ACK, topics.CONTROL, topics.SCENARIO,
-                       topics.RELAY_STATS}
+                       topics.RELAY_STATS, topics.RELAY_FRAMES}
         for n in names:
             self.signed |= {topics.status_topic(n), topics.inbox_topic(n)}
         self.packet_topics = {topics.packets_topic(n): n for n in names}

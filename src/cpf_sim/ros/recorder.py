@@ -278,7 +278,8 @@ def make_recorder() -> Process:
     node = RecorderNode()
     gate = ReadinessGate(node, topics.RECORDER, node.needed(),
                          run_key=node.keys.run if node.keys else b"", ack_pub=node.ack_pub,
-                         ack_readers=lambda: len(node.ack_readers()))
+                         ack_readers=lambda: len(node.ack_readers()),
+                         started=lambda: node.progress.step >= 0)
     return Process([node], node.exit_status, on_exit=node.close, extra={"gate": gate})
 
 

@@ -39,7 +39,8 @@ def load_setup(scenario_file: str, base_dir: str, vehicle: str,
 def make_vehicle() -> Process:
     node = VehicleNode(load_setup)
     ReadinessGate(node, node.vehicle, [Requirement(*r) for r in node.needed],
-                  run_key=node.run_key, ack_readers=node.readers)
+                  run_key=node.run_key, ack_readers=node.readers,
+                  started=lambda: node.done >= 0 or node.pending is not None)
     return Process([node], RunEnd(node, node.run_key).exit_status)
 
 
