@@ -214,6 +214,31 @@ def test_odometry_and_path():
         convert.path_msg(np.zeros((3, 2)), 0.0)
 
 
+def test_status_head_reads_the_head_in_place():
+    """The relay's and recorder's shortcut equals decoding, whatever the rest holds."""
+    rng = np.random.default_rng(3)
+    for n in range(20):
+        f = rng.normal(size=12)
+        m = VehicleStatusMsg(step=int(rng.integers(0, 2**62)), tx=int(rng.integers(0, 2**63)),
+                             echoes=int(rng.integers(0, 2**40)), name="v" * n,
+                             vehicle=int(rng.integers(-2**31, 2**31)), gamma=f[0],
+                             pf_error=f[1], neighbours=list(range(n)), estimates=[0.5] * n)
+        m.position.x, m.position.y, m.position.z = f[2:5]
+        m.orientation.w, m.orientation.x, m.orientation.y, m.orientation.z = f[5:9]
+        m.linear_velocity.x, m.linear_velocity.y, m.linear_velocity.z = f[9:12]
+        m.header.frame_id = "f" * (3 * n)
+        data = serialize_message(m)
+        b = deserialize_message(data, VehicleStatusMsg)
+        p, q, v = b.position, b.orientation, b.linear_velocity
+        assert convert.status_head(data) == (
+            b.step, b.tx, b.echoes, b.gamma, b.pf_error, (p.x, p.y, p.z),
+            (q.w, q.x, q.y, q.z), (v.x, v.y, v.z), b.vehicle)
+    with pytest.raises(ValueError):
+        convert.status_head(b"\x00\x00" + bytes(200))          # big-endian: not ours
+    with pytest.raises(ValueError):
+        convert.status_head(b"\x00\x01" + bytes(10))
+
+
 # --- the message definitions --------------------------------------------------------------------
 
 def test_message_definitions():
@@ -243,12 +268,13 @@ def test_message_definitions():
         "rejected_unknown_sender", "in_flight", "waiting_for"]
     fields = VehicleStatusMsg.get_fields_and_field_types()
     assert list(fields) == [
-        "mac", "header", "step", "vehicle", "name", "gamma", "gamma_dot", "v_tilde", "omega_bar",
-        "position", "desired", "orientation", "linear_velocity", "angular_velocity",
-        "pf_error", "tracking_error", "lyapunov", "trigger_index", "estimate_error",
+        "mac", "step", "tx", "echoes", "gamma", "pf_error", "position", "orientation",
+        "linear_velocity", "vehicle", "header", "name", "gamma_dot", "v_tilde", "omega_bar",
+        "desired", "angular_velocity", "tracking_error", "lyapunov", "trigger_index",
+        "estimate_error",
         "estimate_bound", "threshold", "estimate_assumption", "neighbours", "estimates",
-        "estimate_sequences", "link_bounds", "link_sequences", "link_assumptions", "tx",
-        "echoes", "rx", "rx_rejected", "saturated"]
+        "estimate_sequences", "link_bounds", "link_sequences", "link_assumptions",
+        "rx", "rx_rejected", "saturated"]
     assert fields["neighbours"] == "sequence<int32>" and fields["tx"] == "uint64"
     # every field is commented in the .msg files (comments show in `ros2 interface show`)
     for name in ("CoordinationPacket", "VehicleStatus", "Step", "Ack", "RunControl",

@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock
 from cpf_coordination.config import ConfigError
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import time_msg
-from cpf_msgs_py.signing import open_signed, sign
+from cpf_msgs_py.signing import is_signed, open_signed, sign
 from cpf_sim.keys import read_keys
 from cpf_sim.scenario import load_run_scenario
 
@@ -52,7 +52,7 @@ class ClockNode(Node):
             self.waiting_for.add(topics.RECORDER)
         # Step readers: the vehicles (or barrier participants) and the recorder; not the relay
         self.step_readers = len(self.vehicles) + (topics.RECORDER in self.waiting_for)
-        self.relay_waiting: tuple[int, list[str]] = (-1, [])   # last RelayStats waiting report
+        self.relay_stats: bytes | None = None      # the last RelayStats (decoded if needed)
         self.ready: set[str] = set()
         self.acks: dict[int, dict[str, Ack]] = {}
         self.step, self.sent_total = -1, 0
@@ -202,7 +202,7 @@ class ClockNode(Node):
         elif self.closed is None and self.step >= 0 and \
                 now - self.last_progress > self.timeout:
             acked = set(self.acks.get(self.step, {}))
-            step, waiting = self.relay_waiting
+            step, waiting = self.relay_waiting()
             # the relay acks for the vehicles: name those it waits for, else the relay itself
             missing = (sorted(waiting) if step == self.step and waiting
                        else sorted(set(self.stepping) - acked))
@@ -229,11 +229,18 @@ class ClockNode(Node):
             and len(msg.deliveries) == len(self.vehicles))
 
     def on_relay_stats(self, data: bytes):
-        msg = open_signed(data, RelayStats, self.run_key)
-        if msg is None:
+        # kept as bytes: only an abort reads it, and decoding one per step costs the run
+        if is_signed(data, self.run_key):
+            self.relay_stats = data
+        else:
             self.rejected += 1
-            return
-        self.relay_waiting = (msg.step + 1, list(msg.waiting_for))
+
+    def relay_waiting(self) -> tuple[int, list[str]]:
+        """(the step the relay waits to close, the vehicles it waits for), from its last
+        RelayStats."""
+        msg = open_signed(self.relay_stats, RelayStats, self.run_key) if self.relay_stats \
+            else None
+        return (msg.step + 1, list(msg.waiting_for)) if msg is not None else (-1, [])
 
     def finish(self, state: int, reason: str):
         self.result = RunControl(state=state, last_step=self.step, reason=reason)

@@ -12,13 +12,14 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from cpf_msgs.msg import Ack, RunControl, VehicleStatus
+from cpf_msgs.msg import Ack, RunControl
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from cpf_coordination.config import ConfigError
 from cpf_msgs_py import topics
+from cpf_msgs_py.convert import status_head
 from cpf_msgs_py.signing import sign
 from cpf_msgs_py.yaml_dump import MessageTypeError, get_message_class
 from cpf_sim.keys import read_keys
@@ -153,8 +154,8 @@ class RecorderNode(Node):
 
     def _on_status(self, t: _Topic, vehicle: str, data: bytes) -> None:
         t.last = data                           # the end needs the last one
-        msg = deserialize_message(data, VehicleStatus)
-        self.progress.status(vehicle, msg.step, msg.tx + msg.echoes)
+        head = status_head(data)                # decoding every status would cost the run
+        self.progress.status(vehicle, head.step, head.tx + head.echoes)
 
     def report_progress(self) -> None:
         """Ack{step: the last step recorded completely, participant: recorder} whenever it
@@ -250,7 +251,7 @@ class RecorderNode(Node):
         out = []
         for name in self.status_topics:
             t = self.topics[name]
-            step = deserialize_message(t.last, VehicleStatus).step if t.last else None
+            step = status_head(t.last).step if t.last else None
             if step is None or step < last:
                 out.append(f"{name} (step {last}; last received: "
                            f"{'none' if step is None else step})")

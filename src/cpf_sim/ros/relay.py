@@ -24,8 +24,8 @@ from cpf_coordination.links import kinematics
 from cpf_coordination.packets import Kind, Packet
 from cpf_msgs_py import topics
 from cpf_msgs_py.acceptance import REASONS, PacketAcceptance
-from cpf_msgs_py.convert import frame_log_msg, time_msg
-from cpf_msgs_py.signing import open_signed, sign
+from cpf_msgs_py.convert import StatusHead, frame_log_msg, status_head, time_msg
+from cpf_msgs_py.signing import is_signed, sign
 from cpf_sim.divergence import DivergenceMonitor
 from cpf_sim.keys import read_keys
 from cpf_sim.scenario import load_run_scenario
@@ -104,7 +104,9 @@ class RelayNode(Node):
         self.try_close()
 
     def on_status(self, vehicle: str, data: bytes) -> None:
-        msg = open_signed(data, VehicleStatus, self.keys.run)
+        # the head holds all the relay needs: decoding the whole status every step would cost
+        # the lockstep run (the tag, over all of it, is checked first)
+        msg = status_head(data) if is_signed(data, self.keys.run) else None
         reason = self.status_refusal(vehicle, msg)
         if reason:
             self.rejected[reason] += 1
@@ -119,14 +121,13 @@ class RelayNode(Node):
         i = self.names.index(vehicle)
         gamma[i], pf[i] = msg.gamma, msg.pf_error
         if self.relay.uses_positions:
-            p, q, v = msg.position, msg.orientation, msg.linear_velocity
-            self.poses[msg.step][i] = ((p.x, p.y, p.z), (q.w, q.x, q.y, q.z), (v.x, v.y, v.z))
+            self.poses[msg.step][i] = (msg.position, msg.orientation, msg.linear_velocity)
         self.try_close()
 
-    def status_refusal(self, vehicle: str, msg: VehicleStatus | None) -> str:
+    def status_refusal(self, vehicle: str, msg: StatusHead | None) -> str:
         if msg is None:
             return "bad_mac"
-        if msg.vehicle != self.names.index(vehicle) or msg.name != vehicle:
+        if msg.vehicle != self.names.index(vehicle):
             return "unknown_sender"
         if vehicle in self.acks.get(msg.step, {}):
             return "replay"

@@ -2,20 +2,26 @@
 # Counters (tx, echoes, rx, rx_rejected) are cumulative since the start of the run.
 
 uint8[8] mac             # HMAC-SHA256 (run key), truncated: over the serialized fields after it
-std_msgs/Header header  # stamp = sim time t = step * dt (rounded to ns)
+# The head, step .. linear_velocity: fixed-size fields at fixed offsets of the serialized
+# message, so that the relay and the recorder read them without decoding it every step
+# (cpf_msgs_py.convert.status_head). Keep them first, and of fixed size.
 int64 step                # lockstep step k
-int32 vehicle             # vehicle index i
-string name               # vehicle name (its namespace, e.g. auv1)
+uint64 tx                 # DATA packets sent
+uint64 echoes             # ECHO packets sent
 float64 gamma             # path variable gamma_i
+float64 pf_error          # path-following error |z_i - z_di(gamma_i)| (m)
+geometry_msgs/Point position    # vehicle position z_i (world frame, m)
+geometry_msgs/Quaternion orientation  # attitude, unit quaternion (body to world)
+geometry_msgs/Vector3 linear_velocity   # linear velocity (body frame for AUVs, m/s)
+int32 vehicle             # vehicle index i
+# the rest
+std_msgs/Header header  # stamp = sim time t = step * dt (rounded to ns)
+string name               # vehicle name (its namespace, e.g. auv1)
 float64 gamma_dot         # path-variable rate d(gamma_i)/dt
 float64 v_tilde           # coordination correction v_tilde_i
 float64 omega_bar         # PF update-law term omega_bar_i
-geometry_msgs/Point position    # vehicle position z_i (world frame, m)
 geometry_msgs/Point desired     # desired path point z_di(gamma_i) (world frame, m)
-geometry_msgs/Quaternion orientation  # attitude, unit quaternion (body to world)
-geometry_msgs/Vector3 linear_velocity   # linear velocity (body frame for AUVs, m/s)
 geometry_msgs/Vector3 angular_velocity  # angular velocity (body frame, rad/s)
-float64 pf_error          # path-following error |z_i - z_di(gamma_i)| (m)
 float64 tracking_error    # controller error |e_i| (m)
 float64 lyapunov          # PF controller Lyapunov function V_i
 float64 trigger_index     # communication index S_i, max over internal estimators
@@ -32,8 +38,6 @@ uint64[] estimate_sequences  # the packet of neighbour j each estimate comes fro
 float64[] link_bounds     # per neighbour j: the bound on the copy j holds of gamma_i now
 uint64[] link_sequences   # per neighbour j: the packet that copy comes from if none was lost
 uint8[] link_assumptions  # per neighbour j: the assumption code of that bound
-uint64 tx                 # DATA packets sent
-uint64 echoes             # ECHO packets sent
 uint64 rx                 # packets received and applied
 uint64 rx_rejected        # packets received and rejected (stale, out of order, not finite)
 bool saturated            # true when an actuator limit clipped the control this step
