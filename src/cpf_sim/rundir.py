@@ -17,12 +17,9 @@ __all__ = ["write_run_folder"]
 
 
 def write_run_folder(out: Path, scenario: Scenario, series: RunSeries, mode: str,
-                     wall: float) -> dict:
-    """summary.json, series.npz and the figures, all from the series; returns the summary."""
-    # matplotlib takes ~0.5 s to import: only when figures are written, not for
-    # `cpf-run --help` or a refused scenario
-    from .plots import write_figures
-
+                     wall: float, *, figures: bool = True) -> dict:
+    """summary.json, series.npz and the figures, all from the series; returns the summary.
+    `figures=False` leaves the figures out (a parameter sweep's cells, by default)."""
     summary = summarize(series, scenario=scenario.name, mode=mode, seed=scenario.seed,
                         t_final=scenario.t_final, edges=list(scenario.graph.edges),
                         offsets=scenario.offsets, windows=scenario.windows, wall_s=wall,
@@ -30,6 +27,12 @@ def write_run_folder(out: Path, scenario: Scenario, series: RunSeries, mode: str
                         bounded=scenario.trigger_policy.bounded, limits=scenario.divergence)
     write_summary(out / "summary.json", summary)
     series.save(out / "series.npz")
+    if not figures:
+        return summary
+    # matplotlib takes ~0.5 s to import: only when figures are written, not for
+    # `cpf-run --help` or a refused scenario
+    from .plots import write_figures
+
     write_figures(series, out, edges=list(scenario.graph.edges), offsets=scenario.offsets,
                   title=scenario.name, windows=scenario.windows)
     return summary
