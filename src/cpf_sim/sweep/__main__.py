@@ -1,0 +1,11 @@
+"""`python -m cpf_sim.sweep` is `scripts/sweep.sh` (see `cli`)."""
+from __future__ import annotations
+
+import sys
+
+from .cli import main
+
+__all__: list[str] = []
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,115 @@
+"""`scripts/sweep.sh`: run a parameter sweep on Dask and leave one results table and its plots.
+
+    sweep.sh SWEEP.yaml [--workers N] [--scheduler tcp://HOST:PORT] [--out DIR] [--resume]
+                        [--figures] [--stop-on-divergence]
+
+The sweep file is checked and expanded before any cell runs; a bad one is refused with one
+line naming the key (exit status 2). Exit status 0: every cell ok; 3: some cells failed
+(each is in results.csv with its error); 1: the engine failed; 130: interrupted.
+README "Parameter sweeps".
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from cpf_coordination.config import ConfigError
+
+from ..argtypes import positive_int
+from .cells import Cell, expand
+from .engine import EngineError, dask_client, default_workers, run_cells
+from .folder import FolderError, SweepFolder
+from .spec import Sweep, load_sweep
+
+__all__ = ["main", "parse_args", "finish_sweep"]
+
+MAX_FAILED_SHOWN = 10
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="sweep.sh", description=__doc__.split("\n\n")[0])
+    p.add_argument("sweep", type=Path, help="the sweep file (YAML)")
+    p.add_argument("--workers", type=positive_int,
+                   help=f"worker processes of the local Dask cluster (default: the number of "
+                        f"cores, here {default_workers()})")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on an existing Dask cluster (`dask scheduler` and `dask worker` "
+                        "started by you), e.g. tcp://10.0.0.5:8786")
+    p.add_argument("--out", type=Path, help="sweep folder (default runs/sweep-<name>/)")
+    p.add_argument("--resume", action="store_true",
+                   help="finish the sweep in --out: run only the cells without a summary")
+    p.add_argument("--figures", action="store_true",
+                   help="every cell also writes series.npz and the run's figures")
+    p.add_argument("--stop-on-divergence", action="store_true",
+                   help="end a cell at its first divergent step; the cell is then failed")
+    return p.parse_args(argv)
+
+
+def _load(args) -> tuple[Sweep, list[Cell]]:
+    sweep = load_sweep(args.sweep).with_stop_on_divergence(args.stop_on_divergence)
+    return sweep, expand(sweep)
+
+
+def _missing(value) -> bool:
+    return value is None or (isinstance(value, float) and value != value) or \
+        str(value) in ("<NA>", "nan")
+
+
+def finish_sweep(sweep: Sweep, cells: list[Cell], folder: SweepFolder) -> int:
+    """results.csv / results.parquet and the figures; the number of cells not ok."""
+    from .figures import write_sweep_figures  # matplotlib: after the cells, not before
+    from .table import results_table, write_table
+
+    df = results_table(sweep, cells, folder)
+    csv, _ = write_table(df, folder.root)
+    names = write_sweep_figures(df, sweep.plots, sweep.columns, folder.root, sweep.name)
+    print(f"[sweep] wrote {csv}, {csv.with_suffix('.parquet').name}"
+          + (f", {', '.join(names)}" if names else ""), file=sys.stderr)
+    bad = df[df["status"] != "ok"]
+    for _, row in bad.head(MAX_FAILED_SHOWN).iterrows():
+        where = ", ".join(f"{c}={row[c]}" for c in sweep.columns if not _missing(row[c]))
+        print(f"[sweep] failed cell {row['cell']} ({where or row['case']}, seed {row['seed']}): "
+              f"{row['error']}", file=sys.stderr)
+    if len(bad) > MAX_FAILED_SHOWN:
+        print(f"[sweep] ... and {len(bad) - MAX_FAILED_SHOWN} more failed cells: see {csv}",
+              file=sys.stderr)
+    return len(bad)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    if args.scheduler and args.workers:
+        print("[sweep] --workers is for the local cluster: with --scheduler the cluster's own "
+              "workers run the cells", file=sys.stderr)
+        return 2
+    try:
+        sweep, cells = _load(args)
+        folder = SweepFolder(args.out or Path("runs") / f"sweep-{sweep.name}")
+        folder.prepare(sweep, args.resume)
+    except ConfigError as exc:
+        print(f"[sweep] sweep refused: {exc}", file=sys.stderr)
+        return 2
+    except FolderError as exc:
+        print(f"[sweep] {exc}", file=sys.stderr)
+        return 2
+    where = args.scheduler or f"a local cluster of {args.workers or default_workers()} workers"
+    todo = sum(not folder.done(c) for c in cells)
+    print(f"[sweep] {sweep.name}: {len(cells)} cells ({todo} to run) of {sweep.scenario_arg} "
+          f"on {where} -> {folder.root}", file=sys.stderr)
+    try:
+        with dask_client(args.workers, args.scheduler) as client:
+            outcome = run_cells(sweep, cells, folder, client, figures=args.figures)
+    except EngineError as exc:
+        print(f"[sweep] {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        done = sum(folder.done(c) for c in cells)
+        print(f"\n[sweep] interrupted; every worker stopped. {done} of {len(cells)} cells are "
+              f"done; finish with: scripts/sweep.sh {args.sweep} --out {folder.root} --resume",
+              file=sys.stderr)
+        return 130
+    failed = finish_sweep(sweep, cells, folder)
+    print(f"[sweep] done in {outcome.wall:.1f} s on {outcome.workers} workers: {outcome.run} "
+          f"cells run, {outcome.skipped} already done, {failed} failed", file=sys.stderr)
+    return 3 if failed else 0
