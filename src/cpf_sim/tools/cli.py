@@ -1,4 +1,5 @@
-"""The `cpf` command: `cpf topic list|echo|hz|bw|info`, `cpf node list`, `cpf bag info|play|plot`.
+"""The `cpf` command: `cpf topic list|echo|hz|bw|info`, `cpf node list`, `cpf bag info|play|plot`,
+`cpf sweep plot`.
 
 Each command is a package whose `VERBS` are classes (`add_arguments(parser)`, `main(args)`);
 `main` returns 0 / None on success or an error message, which is printed to stderr with exit
@@ -21,6 +22,7 @@ COMMANDS = {
     "topic": ("Various topic related sub-commands", "cpf_sim.tools.topic"),
     "node": ("Various node related sub-commands", "cpf_sim.tools.node"),
     "bag": ("Various rosbag related sub-commands (cpf recordings)", "cpf_sim.tools.bag"),
+    "sweep": ("Parameter sweep sub-commands (scripts/sweep.sh folders)", "cpf_sim.tools.sweep"),
 }
 
 
