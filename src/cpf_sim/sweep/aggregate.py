@@ -39,15 +39,17 @@ def aggregate(df: pd.DataFrame, by: list[str], values: list[str]) -> pd.DataFram
                                                      for s in ("", ".min", ".max", ".std")])
 
 
-def pareto_front(x, y) -> np.ndarray:
+def pareto_front(x, y, rtol: float = 1e-6) -> np.ndarray:
     """Indices of the points not dominated when both x and y are to be small, sorted by x
-    (a point is dominated when another is no worse in both and better in one)."""
+    (a point is dominated when another is no worse in both and better in one). y values
+    within `rtol` of each other count as equal: two runs with the same error peak up to
+    rounding are not told apart by their last digits."""
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     ok = np.flatnonzero(np.isfinite(x) & np.isfinite(y))
     order = ok[np.lexsort((y[ok], x[ok]))]
     front, best = [], np.inf
     for i in order:
-        if y[i] < best:
+        if not front or y[i] < best - rtol * abs(best):
             front.append(i)
             best = y[i]
     return np.array(front, dtype=int)

@@ -18,7 +18,7 @@ from cpf_coordination.config import ConfigError
 
 from ..argtypes import positive_int
 from .cells import Cell, expand
-from .engine import EngineError, dask_client, default_workers, run_cells
+from .engine import EngineError, Outcome, dask_client, default_workers, run_cells
 from .folder import FolderError, SweepFolder
 from .spec import Sweep, load_sweep
 
@@ -98,8 +98,11 @@ def main(argv=None) -> int:
     print(f"[sweep] {sweep.name}: {len(cells)} cells ({todo} to run) of {sweep.scenario_arg} "
           f"on {where} -> {folder.root}", file=sys.stderr)
     try:
-        with dask_client(args.workers, args.scheduler) as client:
-            outcome = run_cells(sweep, cells, folder, client, figures=args.figures)
+        if todo:
+            with dask_client(args.workers, args.scheduler) as client:
+                outcome = run_cells(sweep, cells, folder, client, figures=args.figures)
+        else:                                  # all done: the table and figures again
+            outcome = Outcome(skipped=len(cells))
     except EngineError as exc:
         print(f"[sweep] {exc}", file=sys.stderr)
         return 1
@@ -110,6 +113,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 130
     failed = finish_sweep(sweep, cells, folder)
-    print(f"[sweep] done in {outcome.wall:.1f} s on {outcome.workers} workers: {outcome.run} "
-          f"cells run, {outcome.skipped} already done, {failed} failed", file=sys.stderr)
+    ran = (f"done in {outcome.wall:.1f} s on {outcome.workers} workers: {outcome.run} cells "
+           "run" if outcome.run else "nothing to run")
+    print(f"[sweep] {ran}, {outcome.skipped} already done, {failed} failed", file=sys.stderr)
     return 3 if failed else 0

@@ -50,16 +50,18 @@ def default_workers() -> int:
 
 
 @contextmanager
-def dask_client(workers: int | None = None, scheduler: str | None = None) -> Iterator:
-    """A Dask client on a new local cluster of `workers` processes, or on `scheduler`; the
-    client and the cluster are closed on the way out, whatever happened."""
+def dask_client(workers: int | None = None, scheduler: str | None = None,
+                timeout: float = 10.0) -> Iterator:
+    """A Dask client on a new local cluster of `workers` processes, or on `scheduler`
+    (reached within `timeout` seconds); the client and the cluster are closed on the way
+    out, whatever happened."""
     from distributed import Client, LocalCluster  # ~1 s to import: only when a sweep runs
 
     cluster = client = None
     try:
         if scheduler:
             try:
-                client = Client(scheduler, timeout="10s", set_as_default=False)
+                client = Client(scheduler, timeout=f"{timeout}s", set_as_default=False)
             except (OSError, TimeoutError) as exc:
                 raise EngineError(f"cannot reach the Dask scheduler at {scheduler}: "
                                   f"{one_line(exc)}") from None
@@ -95,8 +97,9 @@ def _result(future, cell: Cell) -> CellResult:
 
 
 def run_cells(sweep: Sweep, cells: list[Cell], folder: SweepFolder, client, *,
-              figures: bool = False, stream=sys.stderr) -> Outcome:
-    """Submit every cell not done yet, write each result as it comes, show the progress."""
+              figures: bool = False, stream=None) -> Outcome:
+    """Submit every cell not done yet, write each result as it comes, show the progress
+    (on `stream`, default stderr)."""
     from distributed import as_completed
 
     todo = [c for c in cells if not folder.done(c)]
@@ -106,7 +109,7 @@ def run_cells(sweep: Sweep, cells: list[Cell], folder: SweepFolder, client, *,
                                                 sweep.stop_on_divergence, figures),
                              key=f"cpf-cell-{c.id}-{token}"): c for c in todo}
     started = time.perf_counter()
-    bar = _progress(len(todo), sweep.name, stream)
+    bar = _progress(len(todo), sweep.name, stream or sys.stderr)
     try:
         for future in as_completed(futures, loop=client.loop):
             cell = futures[future]

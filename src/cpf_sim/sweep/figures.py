@@ -20,7 +20,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib.colors import LinearSegmentedColormap, LogNorm, Normalize  # noqa: E402
-from matplotlib.ticker import NullFormatter  # noqa: E402
 
 from .aggregate import aggregate, measured, ordered_values, pareto_front  # noqa: E402
 
@@ -28,6 +27,7 @@ __all__ = ["write_sweep_figures", "tradeoff_figure", "heatmap_figure", "stabilit
 
 DPI = 100
 FLOOR = 1e-12            # log axes: an exact zero is drawn at this floor
+MARKERS = "os^Dvp<>"     # one per series of the trade-off
 #: stable (0) to diverged for every seed (1), light enough to write on
 STABILITY_CMAP = LinearSegmentedColormap.from_list("stability", ["#a6dba0", "#fee08b",
                                                                  "#f4a582"])
@@ -52,13 +52,15 @@ def tradeoff_figure(df: pd.DataFrame, cfg: dict, columns: list[str], title: str)
     by = list(dict.fromkeys([series] + _setting(df, columns)))
     for ax, y in zip(axes[0], ys, strict=True):
         pts = aggregate(measured(df, x, y), by, [x, y])
-        for name in ordered_values(pts[series]) + ([None] if pts[series].isna().any() else []):
+        names = ordered_values(pts[series]) + ([None] if pts[series].isna().any() else [])
+        for k, name in reversed(list(enumerate(names))):     # the first series on top
             p = pts[pts[series].isna()] if name is None else pts[pts[series] == name]
             lo = np.maximum(p[f"{y}.min"], FLOOR)
             ym = np.maximum(p[y], FLOOR)
             ax.errorbar(p[x], ym, xerr=[p[x] - p[f"{x}.min"], p[f"{x}.max"] - p[x]],
-                        yerr=[ym - lo, np.maximum(p[f"{y}.max"], FLOOR) - ym], fmt="o",
-                        ms=5, capsize=2, alpha=0.85, label=_fmt(name))
+                        yerr=[ym - lo, np.maximum(p[f"{y}.max"], FLOOR) - ym],
+                        fmt=MARKERS[k % len(MARKERS)], color=f"C{k % 10}", ms=6, capsize=2,
+                        alpha=0.8, label=_fmt(name))
         front = pareto_front(pts[x], np.maximum(pts[y], FLOOR))
         if len(front):
             fx, fy = pts[x].to_numpy()[front], np.maximum(pts[y].to_numpy()[front], FLOOR)
@@ -68,8 +70,11 @@ def tradeoff_figure(df: pd.DataFrame, cfg: dict, columns: list[str], title: str)
         _log_if_wide(ax.yaxis, np.maximum(pts[y], FLOOR))
         ax.set_xlabel(x)
         ax.set_ylabel(y)
-        ax.grid(True, which="both", alpha=0.3)
-    axes[0][0].legend(fontsize=8, title=series, title_fontsize=8)
+        ax.grid(True, alpha=0.3)
+    handles, labels = axes[0][0].get_legend_handles_labels()     # series were drawn last first
+    order = sorted(range(len(labels)), key=lambda i: (labels[i] == "Pareto front", -i))
+    axes[0][0].legend([handles[i] for i in order], [labels[i] for i in order], fontsize=8,
+                      title=series, title_fontsize=8)
     fig.suptitle(f"{title}: packets against coordination error\n(mean over seeds, "
                  "bars from min to max; exact zeros drawn at 1e-12)", fontsize=10)
     fig.tight_layout()
@@ -77,12 +82,11 @@ def tradeoff_figure(df: pd.DataFrame, cfg: dict, columns: list[str], title: str)
 
 
 def _log_if_wide(axis, values) -> None:
-    """A log scale when the values span more than a decade (minor ticks unlabelled)."""
+    """A log scale when the values span more than a decade."""
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v) & (v > 0)]
     if v.size and v.max() / v.min() > 10:
         axis.axes.set_xscale("log") if axis is axis.axes.xaxis else axis.axes.set_yscale("log")
-        axis.set_minor_formatter(NullFormatter())
 
 
 def _panels(df: pd.DataFrame, panels: list[str]) -> list[tuple[str, pd.DataFrame]]:
@@ -95,7 +99,9 @@ def _panels(df: pd.DataFrame, panels: list[str]) -> list[tuple[str, pd.DataFrame
     return out
 
 
-def _grid_axes(n: int, size=(4.8, 4.0)):
+def _grid_axes(n: int, nx: int, ny: int):
+    """n panels of an nx-by-ny map each, three to a row, wide enough to write in."""
+    size = (max(4.8, 1.05 * nx + 1.6), max(4.0, 0.75 * ny + 1.8))
     cols = min(n, 3)
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(size[0] * cols, size[1] * rows + 0.6),
@@ -125,10 +131,11 @@ def _mean_text(cell: pd.DataFrame, value: str):
     is marked (its metrics cover only the steps up to it)."""
     v = pd.to_numeric(cell[value], errors="coerce").astype(float).to_numpy()
     v = v[np.isfinite(v)]
+    diverged = cell["diverged"].fillna(False).astype(bool).any()
     if not v.size:
-        return np.nan, "failed"
+        return np.nan, "diverged" if diverged else "failed"
     spread = f"\n±{_num(v.std())}" if v.size > 1 else ""
-    stopped = "\n(diverged)" if cell["diverged"].fillna(False).astype(bool).any() else ""
+    stopped = "\n(diverged)" if diverged else ""
     return v.mean(), f"{_num(v.mean())}{spread}{stopped}"
 
 
@@ -162,7 +169,7 @@ def heatmap_figure(df: pd.DataFrame, cfg: dict, value: str, title: str):
     x, y = cfg["x"], cfg["y"]
     xs, ys = ordered_values(df[x]), ordered_values(df[y])
     groups = _panels(df, cfg["panels"])
-    fig, axes = _grid_axes(len(groups))
+    fig, axes = _grid_axes(len(groups), len(xs), len(ys))
     norm = _norm(df, value)
     for ax, (label, group) in zip(axes, groups, strict=True):
         m, text = _matrix(group, x, y, xs, ys, lambda cell: _mean_text(cell, value))
@@ -182,7 +189,7 @@ def _diverged_text(cell: pd.DataFrame):
     if not k:
         return 0.0, "stable" + share
     at = pd.to_numeric(known["diverged_at"], errors="coerce").min()
-    return k / n, f"diverged{share}\nat t = {at:.0f} s"
+    return k / n, f"diverged{share}\nt = {at:.0f} s"
 
 
 def stability_figure(df: pd.DataFrame, cfg: dict, title: str):
@@ -190,7 +197,7 @@ def stability_figure(df: pd.DataFrame, cfg: dict, title: str):
     x, y = cfg["x"], cfg["y"]
     xs, ys = ordered_values(df[x]), ordered_values(df[y])
     groups = _panels(df, cfg["panels"])
-    fig, axes = _grid_axes(len(groups))
+    fig, axes = _grid_axes(len(groups), len(xs), len(ys))
     for ax, (label, group) in zip(axes, groups, strict=True):
         m, text = _matrix(group, x, y, xs, ys, _diverged_text)
         im = _draw_map(ax, m, text, xs, ys, x, y, label, Normalize(0, 1), STABILITY_CMAP)
