@@ -1,4 +1,8 @@
-"""`python -m cpf_sim.sweep` is `scripts/sweep.sh` (see `cli`)."""
+"""`python -m cpf_sim.sweep` is `scripts/sweep.sh`: run a sweep file's cells on Dask.
+
+The command line, its exit statuses and what it leaves are in `cli` and in the README
+("Parameter sweeps").
+"""
 from __future__ import annotations
 
 import sys

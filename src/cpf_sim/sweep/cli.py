@@ -28,15 +28,18 @@ MAX_FAILED_SHOWN = 10
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="sweep.sh", description=__doc__.split("\n\n")[0])
-    p.add_argument("sweep", type=Path, help="the sweep file (YAML)")
-    p.add_argument("--workers", type=positive_int,
+    p = argparse.ArgumentParser(prog="sweep.sh", description=__doc__.split("\n\n")[0],
+                                epilog="README 'Parameter sweeps': the sweep file, the table, "
+                                       "the figures.")
+    p.add_argument("sweep", type=Path, metavar="SWEEP.yaml", help="the sweep file")
+    p.add_argument("--workers", type=positive_int, metavar="N",
                    help=f"worker processes of the local Dask cluster (default: the number of "
                         f"cores, here {default_workers()})")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on an existing Dask cluster (`dask scheduler` and `dask worker` "
-                        "started by you), e.g. tcp://10.0.0.5:8786")
-    p.add_argument("--out", type=Path, help="sweep folder (default runs/sweep-<name>/)")
+                        "started by you), as tcp://HOST:PORT (dask scheduler listens on 8786)")
+    p.add_argument("--out", type=Path, metavar="DIR",
+                   help="sweep folder (default runs/sweep-<name>/)")
     p.add_argument("--resume", action="store_true",
                    help="finish the sweep in --out: run only the cells without a summary")
     p.add_argument("--figures", action="store_true",
@@ -59,7 +62,7 @@ def _missing(value) -> bool:
 def finish_sweep(sweep: Sweep, cells: list[Cell], folder: SweepFolder) -> int:
     """results.csv / results.parquet and the figures; the number of cells not ok."""
     from .figures import write_sweep_figures  # matplotlib: after the cells, not before
-    from .table import results_table, write_table
+    from .table import results_table, write_table  # pandas, pyarrow: likewise
 
     df = results_table(sweep, cells, folder)
     csv, _ = write_table(df, folder.root)

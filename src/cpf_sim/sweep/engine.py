@@ -80,7 +80,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None,
 
 
 def _progress(total: int, name: str, stream):
-    from tqdm import tqdm
+    from tqdm import tqdm  # with the Dask imports: not for a refused sweep or --help
 
     return tqdm(total=total, desc=f"[sweep] {name}", unit="cell", file=stream,
                 mininterval=0.5, smoothing=0.1, dynamic_ncols=True,
@@ -100,7 +100,7 @@ def run_cells(sweep: Sweep, cells: list[Cell], folder: SweepFolder, client, *,
               figures: bool = False, stream=None) -> Outcome:
     """Submit every cell not done yet, write each result as it comes, show the progress
     (on `stream`, default stderr)."""
-    from distributed import as_completed
+    from distributed import as_completed  # as dask_client: only when a sweep runs
 
     todo = [c for c in cells if not folder.done(c)]
     outcome = Outcome(skipped=len(cells) - len(todo), workers=len(client.nthreads()))

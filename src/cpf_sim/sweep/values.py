@@ -15,16 +15,14 @@ from cpf_coordination.config import ConfigError, Section
 
 from ..scenario_input import apply_override
 
-__all__ = ["OPTION_KEYS", "check_key", "set_text", "same_value"]
-
-#: keys that are options of run_scenario.sh rather than `--set` overrides: t_final is
-#: `--t-final` (which clips the scenario's windows; `--set t_final=` would refuse a run shorter
-#: than a window), seed is `--seed` (a sweep gives it as `seeds`)
-OPTION_KEYS = ("t_final", "seed")
+__all__ = ["check_key", "set_text", "same_value"]
 
 
 def check_key(section: Section, key: Any) -> str:
-    """A dotted scenario key, as `--set` takes it (no '=', no empty part)."""
+    """A dotted scenario key, as `--set` takes it (no '=', no empty part). Two keys are
+    options of run_scenario.sh instead: `t_final` is `--t-final` (`cells.py`: it clips the
+    windows, where `--set t_final=` would refuse a run shorter than a window), and `seed` is
+    `--seed`, which a sweep gives as its `seeds` list (refused here)."""
     if not isinstance(key, str) or not key or "=" in key or "" in key.split("."):
         raise section.error(str(key), key, "a dotted scenario key such as communication.c")
     if key == "seed":
