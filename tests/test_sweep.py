@@ -189,7 +189,7 @@ def test_cpf_sweep_plot_draws_the_figures_again_from_the_table(ring_sweep, tmp_p
     assert capsys.readouterr().out.strip() == f"Wrote {tmp_path}: {', '.join(names)}"
     for name in names:
         assert (tmp_path / name).stat().st_size > 10_000
-    assert cpf_main(["sweep", "plot", str(tmp_path)]) == 1
+    assert cpf_main(["sweep", "plot", str(tmp_path)]) == 2
     assert "not a sweep folder" in capsys.readouterr().err
 
 

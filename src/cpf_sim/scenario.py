@@ -1,17 +1,20 @@
 """Scenario files: load, apply `--set` overrides, validate everything before anything runs.
 
 A `Scenario` holds the checked configuration and builds the ROS-free pieces that the runners
-and nodes use: one `VehicleRuntime` per agent and the `Relay` of the medium. Every error is a
+and nodes use: one `VehicleRuntime` per agent and the medium (the `Relay` of the delay models
+or the `AcousticChannel`). Every error is a
 `ConfigError` naming the file, the key, the value and what was expected.
 """
 from __future__ import annotations
 
 import copy
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from cpf_coordination.acoustic import AcousticChannel, AcousticConfig
 from cpf_coordination.communication import CommunicationLogic
 from cpf_coordination.config import Section
 from cpf_coordination.delay_protocol import DelayProtocol
@@ -65,7 +68,7 @@ class Scenario:
     graph: Graph
     offsets: np.ndarray
     estimator: EstimatorModel
-    links: LinkModel
+    links: LinkModel | AcousticConfig     # the medium's configuration
     delay: DelayProtocol | None
     windows: dict[str, tuple[float, float]]
     divergence: DivergenceLimits
@@ -112,9 +115,17 @@ class Scenario:
         priors = self.priors()
         return [self.runtime(i, priors) for i in range(len(self.specs))]
 
-    def relay(self) -> Relay:
+    @property
+    def acoustic(self) -> AcousticConfig | None:
+        """The acoustic channel's configuration (None: the medium is the delay models)."""
+        return self.links if isinstance(self.links, AcousticConfig) else None
+
+    def relay(self) -> Relay | AcousticChannel:
+        """A fresh medium, seeded with the scenario's seed (one per runner)."""
+        if self.acoustic is not None:
+            return AcousticChannel(self.acoustic, self.graph, self.dt, self.seed)
         return Relay(LinkModel(self.graph, self.dt, dict(self.links.delays), self.links.loss,
-                               self.seed))
+                               self.seed, self.links.burst))
 
 
 def load_scenario(path: Path | str | None = None, overrides: list[str] = (),
@@ -151,7 +162,8 @@ def scenario_from_dict(data: dict, file: str, base_dir: Path,
     mapping received by a node or read back from a recording of a shortened run)."""
     data = copy.deepcopy(data)
     top = Section(data, "", file)
-    name = top.string("name")
+    name = _name(top, "name", RUN_NAME, "a run name: letters, digits, '_', '-', '.' (it names "
+                 "the run folder: no path separator, no leading '.')")
     top.raw("description", "")
     dt, t_final = _timing(top)
     seed = top.integer("seed", 0, minimum=0)
@@ -195,6 +207,17 @@ def _divergence(section: Section, specs: list[AgentSpec], graph: Graph, offsets:
     return limits
 
 
+RUN_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}")
+AGENT_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,63}")
+
+
+def _name(section: Section, key: str, pattern: re.Pattern, expected: str) -> str:
+    value = section.string(key)
+    if not pattern.fullmatch(value) or ".." in value:
+        raise section.error(key, value, expected)
+    return value
+
+
 def _timing(top: Section) -> tuple[float, float]:
     dt = top.number("dt", positive=True)
     t_final = top.number("t_final", positive=True)
@@ -207,7 +230,8 @@ def _timing(top: Section) -> tuple[float, float]:
 def _agent_names(sections: list[Section]) -> list[str]:
     names: list[str] = []
     for s in sections:
-        agent_name = s.string("name")
+        agent_name = _name(s, "name", AGENT_NAME, "a ROS name: a letter, then letters, digits "
+                           "or '_' (it names the agent's topics)")
         if agent_name in names:
             raise s.error("name", agent_name, "a name not used by another agent")
         names.append(agent_name)

@@ -2,7 +2,8 @@
 
 `/cpf/scenario` gives the scenario (dt, names, steps); every `/<vehicle>/status` one sample
 (t = step * dt exactly), every `/<vehicle>/packets` message one packet (the relay's acceptance
-rule), the last `/relay/stats` the lost count, `/cpf/control` how the run ended. The run
+rule), the last `/relay/stats` the lost count, `/relay/frames` the acoustic frame records,
+`/cpf/control` how the run ended. The run
 folder's summary.json, series.npz and figures are then written by the same code as the
 in-process mode (`cpf_sim.rundir`), so a distributed run and a re-plot of its recording
 produce identical summary.json.
@@ -13,14 +14,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
-from cpf_msgs.msg import CoordinationPacket, RelayStats, RunControl
+from cpf_msgs.msg import CoordinationPacket, FrameLog, RelayStats, RunControl
+from cpf_msgs.msg import Scenario as ScenarioMsg
 from cpf_msgs.msg import VehicleStatus as VehicleStatusMsg
 from rclpy.serialization import deserialize_message
-from std_msgs.msg import String
 
+from cpf_coordination.auth import REJECTION_REASONS
 from cpf_msgs_py import topics
-from cpf_msgs_py.convert import packet_from, status_fields
+from cpf_msgs_py.acceptance import PacketAcceptance
+from cpf_msgs_py.convert import frame_records, status_fields
 from cpf_sim.rundir import write_run_folder
+from cpf_sim.runner import rejections
 from cpf_sim.scenario import Scenario, scenario_from_dict
 from cpf_sim.series import RunSeries, SeriesBuilder
 from cpf_vehicle.status import VehicleStatus
@@ -49,7 +53,7 @@ def _scenario(bag: Bag, base_dir: Path | str | None) -> Scenario:
         raise IncompleteRecording(f"{bag.path}: the recording holds no {topics.SCENARIO} "
                                   f"message, so the run cannot be rebuilt from it"
                                   f"{_truncation(bag)}")
-    data = yaml.safe_load(deserialize_message(first[3], String).data)
+    data = yaml.safe_load(deserialize_message(first[3], ScenarioMsg).yaml)
     if not isinstance(data, dict):
         raise RecordingError(f"{bag.path}: {topics.SCENARIO} does not hold a scenario mapping")
     if base_dir is None:
@@ -69,8 +73,9 @@ def _messages_by_topic(bag: Bag, names: list[str]) -> dict[str, _Messages]:
 
 
 def _add_vehicle(builder: SeriesBuilder, bag: Bag, scenario: Scenario, i: int,
-                 by_topic: dict[str, _Messages]) -> None:
-    """Vehicle i's statuses and the packets the relay accepted from it."""
+                 by_topic: dict[str, _Messages], acceptance: PacketAcceptance) -> None:
+    """Vehicle i's statuses and the packets the relay accepted from it (the recorder filed
+    forged ones apart; the acceptance rule drops what else the relay refused)."""
     name, n_steps = scenario.names[i], scenario.n_steps
     status_topic = topics.status_topic(name)
     for _t, data in by_topic[status_topic]:
@@ -84,8 +89,8 @@ def _add_vehicle(builder: SeriesBuilder, bag: Bag, scenario: Scenario, i: int,
         builder.add_status(VehicleStatus(**status_fields(msg, scenario.dt)))
     for _t, data in by_topic[topics.packets_topic(name)]:
         msg = deserialize_message(data, CoordinationPacket)
-        packet = packet_from(msg, i, scenario.dt)     # the relay's rule: it forwarded only these
-        if packet is not None and 0 <= msg.step < n_steps:
+        reason, packet = acceptance.refusal(name, msg)
+        if not reason and 0 <= msg.step < n_steps:
             builder.add_packet(msg.step, packet)
 
 
@@ -93,11 +98,18 @@ def _series_builder(bag: Bag, scenario: Scenario,
                     by_topic: dict[str, _Messages]) -> SeriesBuilder:
     """Every recorded status and packet of the run, and the relay's lost count."""
     builder = SeriesBuilder(scenario.names, scenario.n_steps, scenario.dt, scenario.graph.edges)
+    acceptance = PacketAcceptance(scenario.names, scenario.dt)
     for i in range(len(scenario.names)):
-        _add_vehicle(builder, bag, scenario, i, by_topic)
+        _add_vehicle(builder, bag, scenario, i, by_topic, acceptance)
     stats = by_topic[topics.RELAY_STATS]
     if stats:
-        builder.lost = int(deserialize_message(stats[-1][1], RelayStats).lost)
+        last = deserialize_message(stats[-1][1], RelayStats)
+        builder.lost = int(last.lost)
+        by_reason = {r: getattr(last, f"rejected_{r}") for r in REJECTION_REASONS}
+        builder.rejected = rejections(last.rejected - sum(by_reason.values()), **by_reason)
+    logs = [deserialize_message(data, FrameLog) for _t, data in by_topic[topics.RELAY_FRAMES]]
+    for log in sorted(logs, key=lambda m: m.step):       # the order the relay decided them
+        builder.add_frames(frame_records(log))
     return builder
 
 
@@ -147,12 +159,13 @@ def _wall_time(bag: Bag, steps: _Messages, end: _RunEnd) -> float | None:
     return (stop_ns - steps[0][0]) / 1e9
 
 
-def _rebuild(bag: Bag, base_dir: Path | str | None
-             ) -> tuple[Scenario, RunSeries, float | None]:
-    """(scenario, series, wall time) of a recording; raises IncompleteRecording, naming the
-    first missing status, when the recording does not hold the whole run."""
+def _rebuild(bag: Bag, base_dir: Path | str | None, allow_incomplete: bool = False
+             ) -> tuple[Scenario, RunSeries, float | None, dict]:
+    """(scenario, series, wall time, what the recording holds) of a recording. A recording
+    that lacks statuses raises IncompleteRecording naming the first missing one, unless
+    `allow_incomplete`: then the series holds the steps every vehicle completed."""
     scenario = _scenario(bag, base_dir)
-    names = [topics.STEP, topics.CONTROL, topics.RELAY_STATS]
+    names = [topics.STEP, topics.CONTROL, topics.RELAY_STATS, topics.RELAY_FRAMES]
     for name in scenario.names:
         names += [topics.status_topic(name), topics.packets_topic(name)]
     by_topic = _messages_by_topic(bag, names)
@@ -160,25 +173,43 @@ def _rebuild(bag: Bag, base_dir: Path | str | None
     end = _run_end(by_topic[topics.CONTROL])
     # a run stopped at a divergence holds its steps up to the one it stopped at
     steps = end.last_step + 1 if end.state == "STOPPED" else None
+    missing = None
     try:
         series = builder.finish(steps)
     except ValueError as exc:
-        raise IncompleteRecording(f"{bag.path}: {exc}{_why_incomplete(end)}"
-                                  f"{_truncation(bag)}") from None
-    return scenario, series, _wall_time(bag, by_topic[topics.STEP], end)
+        missing = f"{exc}{_why_incomplete(end)}{_truncation(bag)}"
+        if not allow_incomplete:
+            raise IncompleteRecording(f"{bag.path}: {missing}") from None
+        series = builder.finish(builder.complete_steps())
+    info = {"complete": missing is None, "missing": missing, "end": end.state,
+            "reason": end.reason, "messages": bag.message_count,
+            "rejected": _quarantined(bag)}
+    return scenario, series, _wall_time(bag, by_topic[topics.STEP], end), info
+
+
+def _quarantined(bag: Bag) -> dict[str, int]:
+    """Messages the recorder filed under /cpf/rejected/<reason>/..., by reason."""
+    out: dict[str, int] = {}
+    for topic, n in bag.topic_counts().items():
+        if topic.startswith(topics.REJECTED + "/"):
+            reason = topic[len(topics.REJECTED) + 1:].split("/", 1)[0]
+            out[reason] = out.get(reason, 0) + n
+    return dict(sorted(out.items()))
 
 
 def analyze_recording(path: Path | str | Bag, out_dir: Path | str,
-                      base_dir: Path | str | None = None) -> dict:
+                      base_dir: Path | str | None = None, allow_incomplete: bool = False
+                      ) -> dict:
     """summary.json, series.npz and the figures of a recorded (distributed) run into `out_dir`,
     from the recording alone; returns the summary. The distributed run and `cpf bag plot` both
     call this, so they write identical summary.json. Raises IncompleteRecording when the
-    recording does not hold the whole run."""
+    recording does not hold the whole run, unless `allow_incomplete` (summary.json then says
+    what is missing: `recording.complete` false, `recording.missing`)."""
     bag = open_bag(path)
-    scenario, series, wall_s = _rebuild(bag, base_dir)
+    scenario, series, wall_s, info = _rebuild(bag, base_dir, allow_incomplete)
     if wall_s is None:
         raise IncompleteRecording(f"{bag.path}: no {topics.STEP} message, so the run's wall "
                                   f"time is unknown")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return write_run_folder(out, scenario, series, "distributed", wall_s)
+    return write_run_folder(out, scenario, series, "distributed", wall_s, recording=info)

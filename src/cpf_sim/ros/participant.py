@@ -2,7 +2,8 @@
 
 A writer must know its readers before the first step, or reliable delivery of the first
 messages is not guaranteed; so every participant (vehicles, relay, recorder) says it is ready,
-with Ack{READY_STEP}, only once each of its endpoints is matched. The clock starts the run when
+with Ack{READY_STEP}, only once each of its endpoints is matched (and says it again until the
+run starts). The clock starts the run when
 all have. Every participant stops when the clock's latched RunControl says DONE or ABORTED.
 """
 from __future__ import annotations
@@ -14,6 +15,7 @@ from cpf_msgs.msg import Ack, RunControl
 from rclpy.node import Node
 
 from cpf_msgs_py import topics
+from cpf_msgs_py.signing import open_signed, sign
 
 __all__ = ["Requirement", "ReadinessGate", "RunEnd"]
 
@@ -30,7 +32,10 @@ class Requirement(NamedTuple):
 
 
 class ReadinessGate:
-    """Publishes Ack{READY_STEP, participant} once every requirement is met, then stays quiet.
+    """Publishes Ack{READY_STEP, participant} once every requirement is met, and again every
+    `repeat` s until `started()` says the run is under way: that a reader is matched on this
+    side does not mean the clock has matched this writer yet, and a sample it has not matched
+    is lost to it. Each announcement counts itself in `Ack.sent` (no two carry the same bytes).
 
     `ack_readers`: how many readers the Ack itself must have (the clock, and the recorder when
     the run is recorded). `ack_pub`: the node's own Ack publisher, if it has one (the ready Ack
@@ -38,39 +43,59 @@ class ReadinessGate:
     """
 
     def __init__(self, node: Node, participant: str, needed: list[Requirement], *,
-                 ack_readers: int | Callable[[], int], ack_pub=None, period: float = 0.05):
-        self.node, self.participant = node, participant
+                 run_key: bytes, ack_readers: int | Callable[[], int],
+                 started: Callable[[], bool], ack_pub=None, period: float = 0.05,
+                 repeat: float = 1.0):
+        self.node, self.participant, self.run_key = node, participant, run_key
         self.ack_pub = ack_pub or node.create_publisher(Ack, topics.ACK, topics.lockstep_qos())
         self.needed = [*needed, Requirement(f"{topics.ACK} readers",
                                             self.ack_pub.get_subscription_count, ack_readers)]
-        self.ready = False
-        self.started = self.reported = time.monotonic()
+        self.started, self.repeat = started, repeat
+        self.ready, self.announced = False, 0
+        self.created = self.reported = time.monotonic()
         self.timer = node.create_timer(period, self.check)
 
     def check(self) -> None:
+        if self.ready:
+            if self.started():
+                self.timer.cancel()
+            else:
+                self.announce()
+            return
         missing = [r.what for r in self.needed if not r.met()]
         if not missing:
-            self.timer.cancel()
             self.ready = True
-            self.ack_pub.publish(Ack(step=topics.READY_STEP, participant=self.participant))
+            self.timer.cancel()
+            self.timer = self.node.create_timer(self.repeat, self.check)
+            self.announce()
             return
         now = time.monotonic()
         if now - self.reported >= 5.0:
             self.reported = now
-            self.node.get_logger().info(f"not ready after {now - self.started:.0f} s; "
+            self.node.get_logger().info(f"not ready after {now - self.created:.0f} s; "
                                         f"waiting for: {', '.join(missing)}")
+
+    def announce(self) -> None:
+        self.announced += 1
+        self.ack_pub.publish(sign(Ack(step=topics.READY_STEP, participant=self.participant,
+                                      sent=self.announced), self.run_key))
 
 
 class RunEnd:
     """Follows /cpf/control (latched): `exit_status()` is 0 once the run is over (DONE,
-    ABORTED or STOPPED)."""
+    ABORTED or STOPPED), as the clock says: a RunControl without the run key's tag is
+    refused and counted (`rejected`)."""
 
-    def __init__(self, node: Node):
-        self.over = False
+    def __init__(self, node: Node, run_key: bytes):
+        self.over, self.run_key, self.rejected = False, run_key, 0
         node.create_subscription(RunControl, topics.CONTROL, self.on_control,
-                                 topics.latched_qos())
+                                 topics.latched_qos(), raw=True)
 
-    def on_control(self, msg: RunControl) -> None:
+    def on_control(self, data: bytes) -> None:
+        msg = open_signed(data, RunControl, self.run_key)
+        if msg is None:
+            self.rejected += 1
+            return
         self.over = self.over or msg.state != RunControl.RUNNING
 
     def exit_status(self) -> int | None:

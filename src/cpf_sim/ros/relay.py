@@ -1,9 +1,10 @@
 """The relay node: the communication medium of a run (topology, delays, loss, all seeded).
 
-It only moves data: scheduling is `cpf_coordination.links.Relay`, the very object the
-in-process runner uses. A vehicle's status k acknowledges step k and announces its packets;
-with all of them in, the relay publishes the Deliveries due at k+1 (the senders' messages,
-unchanged) and Ack{k} (docs/architecture.md, "One step, through both runners").
+It only moves data: scheduling is the scenario's medium (`cpf_coordination.links.Relay` or the
+acoustic channel), the very object the in-process runner uses. A vehicle's status k
+acknowledges step k, announces its packets and gives its position; with all of them in, the
+relay publishes the Deliveries due at k+1 (the senders' messages, unchanged), the acoustic
+frames decided, and Ack{k} (docs/architecture.md, "One step, through both runners").
 
     python -m cpf_sim.ros.relay --ros-args -p scenario_file:=run/scenario.yaml
 """
@@ -15,14 +16,18 @@ import time
 from collections import Counter, defaultdict
 
 import numpy as np
-from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, RelayStats, VehicleStatus
+from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, FrameLog, RelayStats, VehicleStatus
 from rclpy.node import Node
 
 from cpf_coordination.config import ConfigError
+from cpf_coordination.links import kinematics
 from cpf_coordination.packets import Kind, Packet
 from cpf_msgs_py import topics
-from cpf_msgs_py.convert import packet_from, time_msg
+from cpf_msgs_py.acceptance import REASONS, PacketAcceptance
+from cpf_msgs_py.convert import frame_log_msg, time_msg
+from cpf_msgs_py.signing import open_signed, sign
 from cpf_sim.divergence import DivergenceMonitor
+from cpf_sim.keys import read_keys
 from cpf_sim.scenario import load_run_scenario
 
 from .participant import ReadinessGate, Requirement, RunEnd
@@ -36,6 +41,7 @@ class RelayNode(Node):
         super().__init__("relay", start_parameter_services=False)
         scenario = load_run_scenario(self.declare_parameter("scenario_file", "").value,
                                      self.declare_parameter("base_dir", "").value)
+        self.keys = read_keys(self.declare_parameter("keys_file", "").value, scenario.names)
         self.readers = 1 + int(self.declare_parameter("recorder", True).value)
         self.names, self.dt = scenario.names, scenario.dt
         self.relay = scenario.relay()
@@ -50,7 +56,10 @@ class RelayNode(Node):
         self.monitor = DivergenceMonitor(scenario.divergence, scenario.graph.edges,
                                          scenario.offsets)
         self.errors: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self.malformed = 0
+        self.acceptance = PacketAcceptance(self.names, self.dt, self.keys)
+        self.rejected: Counter[str] = Counter()           # by reason (RelayStats)
+        # the acoustic channel: every vehicle's (position, attitude, body velocity) per step
+        self.poses: dict[int, list] = defaultdict(lambda: [None] * len(self.names))
         self.closed_at = None          # wall time the last step closed (None: not started)
         self.last_stats = None
 
@@ -59,13 +68,14 @@ class RelayNode(Node):
                            for n in self.names}
         self.ack_pub = self.create_publisher(Ack, topics.ACK, lockstep)
         self.stats_pub = self.create_publisher(RelayStats, topics.RELAY_STATS, lockstep)
+        self.frames_pub = self.create_publisher(FrameLog, topics.RELAY_FRAMES, lockstep)
         self.packet_subs = [
             self.create_subscription(CoordinationPacket, topics.packets_topic(n),
                                      lambda m, n=n: self.on_packet(n, m), lockstep)
             for n in self.names]
         self.status_subs = [
             self.create_subscription(VehicleStatus, topics.status_topic(n),
-                                     lambda m, n=n: self.on_status(n, m), lockstep)
+                                     lambda m, n=n: self.on_status(n, m), lockstep, raw=True)
             for n in self.names]
         self.create_timer(0.25, self.report_waiting)
 
@@ -76,23 +86,28 @@ class RelayNode(Node):
                            self.readers) for n, p in self.inbox_pubs.items()]
         out.append(Requirement(f"{topics.RELAY_STATS} readers",
                                self.stats_pub.get_subscription_count, self.readers))
+        if self.readers > 1:          # the recorder reads the frame records
+            out.append(Requirement(f"{topics.RELAY_FRAMES} readers",
+                                   self.frames_pub.get_subscription_count, 1))
         out += [Requirement(f"{s.topic_name} writer", s.get_publisher_count, 1)
                 for s in self.packet_subs + self.status_subs]
         return out
 
     def on_packet(self, vehicle: str, msg: CoordinationPacket) -> None:
-        p = packet_from(msg, self.names.index(vehicle), self.dt)
-        if p is None or msg.step < self.step:
-            self.malformed += 1      # malformed, not this topic's vehicle, or for a closed step
+        reason, p = self.acceptance.refusal(vehicle, msg, step=self.step)
+        if reason:
+            self.rejected[reason] += 1
             return
         self.packets[msg.step].append(p)
         self.messages[p] = msg
         self.counts[(msg.step, vehicle)] += 1
         self.try_close()
 
-    def on_status(self, vehicle: str, msg: VehicleStatus) -> None:
-        if msg.step < self.step or vehicle in self.acks[msg.step]:
-            self.malformed += 1      # a status for a step already closed, or a duplicate
+    def on_status(self, vehicle: str, data: bytes) -> None:
+        msg = open_signed(data, VehicleStatus, self.keys.run)
+        reason = self.status_refusal(vehicle, msg)
+        if reason:
+            self.rejected[reason] += 1
             return
         if self.closed_at is None:
             self.closed_at = time.monotonic()        # the run has started
@@ -103,7 +118,23 @@ class RelayNode(Node):
         gamma, pf = self.errors.setdefault(msg.step, (np.empty(n), np.empty(n)))
         i = self.names.index(vehicle)
         gamma[i], pf[i] = msg.gamma, msg.pf_error
+        if self.relay.uses_positions:
+            p, q, v = msg.position, msg.orientation, msg.linear_velocity
+            self.poses[msg.step][i] = ((p.x, p.y, p.z), (q.w, q.x, q.y, q.z), (v.x, v.y, v.z))
         self.try_close()
+
+    def status_refusal(self, vehicle: str, msg: VehicleStatus | None) -> str:
+        if msg is None:
+            return "bad_mac"
+        if msg.vehicle != self.names.index(vehicle) or msg.name != vehicle:
+            return "unknown_sender"
+        if vehicle in self.acks.get(msg.step, {}):
+            return "replay"
+        if msg.step != self.step:
+            return "stale"
+        if msg.tx + msg.echoes < self.sent_so_far[vehicle]:
+            return "malformed"               # cumulative counters never decrease
+        return ""
 
     def step_complete(self, k: int) -> bool:
         acks = self.acks.get(k, {})
@@ -114,26 +145,42 @@ class RelayNode(Node):
         """Close every step whose acks and announced packets are all in."""
         while self.step_complete(k := self.step):
             sent = self.packets.pop(k, [])
-            for p, _receiver, _due in self.relay.submit(k, sent):
+            for p, _receiver, _due in self.relay.submit(k, sent, self.kinematics(k)):
                 self.pending[p] += 1
-            for p in sent:
-                if not self.pending[p]:          # lost or refused on every link
-                    self.messages.pop(p, None)
+            for p in list(self.messages):       # lost or refused on every link
+                self.release(p)
+            records = self.relay.pop_records()
+            if records:
+                self.frames_pub.publish(sign(frame_log_msg(k, self.dt, records),
+                                             self.keys.run))
             deliveries = [self.deliver(k + 1, name, packets) for name, packets in
                           zip(self.names, self.due_per_vehicle(k + 1), strict=True)]
             self.publish_stats(k)
             self.monitor.observe(k * self.dt, *self.errors.pop(k))
             at = self.monitor.diverged_at
-            self.ack_pub.publish(Ack(
+            self.ack_pub.publish(sign(Ack(
                 step=k, participant=topics.RELAY,
                 sent=sum(p.kind is Kind.DATA for p in sent), vehicles=self.names,
                 deliveries=deliveries, diverged_at=math.nan if at is None else at,
-                divergence_cause=self.monitor.cause))
+                divergence_cause=self.monitor.cause), self.keys.run))
             self.closed_at = time.monotonic()
             del self.acks[k]
             for n in self.names:
                 self.counts.pop((k, n), None)
             self.step = k + 1
+
+    def kinematics(self, k: int):
+        """Every vehicle's kinematics at t_k from its status k (acoustic channel only)."""
+        if not self.relay.uses_positions:
+            return None
+        pos, att, vel = zip(*self.poses.pop(k), strict=True)
+        return kinematics(pos, att, vel)
+
+    def release(self, p: Packet) -> None:
+        """Forget a packet's message once nothing of it is due or undecided in the medium."""
+        if not self.pending[p] and not self.relay.holds(p):
+            self.pending.pop(p, None)
+            self.messages.pop(p, None)
 
     def due_per_vehicle(self, step: int) -> list[list[Packet]]:
         due = self.relay.due(step)
@@ -142,28 +189,29 @@ class RelayNode(Node):
     def deliver(self, step: int, vehicle: str, packets: list[Packet]) -> int:
         """Publish the Delivery of `packets` (the senders' own messages) to one inbox."""
         if packets:
-            self.inbox_pubs[vehicle].publish(
-                Delivery(step=step, packets=[self.messages[p] for p in packets]))
+            self.inbox_pubs[vehicle].publish(sign(
+                Delivery(step=step, packets=[self.messages[p] for p in packets]),
+                self.keys.run))
         for p in packets:
             self.pending[p] -= 1
-            if self.pending[p] == 0:
-                del self.pending[p], self.messages[p]
+            self.release(p)
         return len(packets)
 
     def publish_stats(self, k: int, waiting_for: list[str] | None = None) -> None:
         """RelayStats at step 0, whenever a counter changed, and while a step waits (the last
         one holds the run's totals; a quiet channel costs nothing per step)."""
-        c = self.relay.counters
-        counters = (c.received, c.delivered, c.lost, c.rejected + self.malformed,
-                    self.relay.in_flight)
+        c, r = self.relay.counters, self.rejected
+        counters = (c.received, c.delivered, c.lost, c.rejected + sum(r.values()),
+                    self.relay.in_flight, *(r[reason] for reason in REASONS))
         if k > 0 and counters == self.last_stats and waiting_for is None:
             return
         self.last_stats = counters
         stats = RelayStats(step=k, received=counters[0], delivered=counters[1],
                            lost=counters[2], rejected=counters[3], in_flight=counters[4],
-                           waiting_for=waiting_for or [])
+                           waiting_for=waiting_for or [],
+                           **{f"rejected_{reason}": r[reason] for reason in REASONS})
         stats.header.stamp = time_msg(max(k, 0) * self.dt)
-        self.stats_pub.publish(stats)
+        self.stats_pub.publish(sign(stats, self.keys.run))
 
     def report_waiting(self) -> None:
         """Name the vehicles step `self.step` still waits for, once it has waited 1 s."""
@@ -176,9 +224,10 @@ class RelayNode(Node):
 
 def make_relay() -> Process:
     node = RelayNode()
-    ReadinessGate(node, topics.RELAY, node.needed(), ack_readers=node.readers,
-                  ack_pub=node.ack_pub)
-    return Process([node], RunEnd(node).exit_status)
+    ReadinessGate(node, topics.RELAY, node.needed(), run_key=node.keys.run,
+                  ack_readers=node.readers, ack_pub=node.ack_pub,
+                  started=lambda: node.closed_at is not None)
+    return Process([node], RunEnd(node, node.keys.run).exit_status)
 
 
 def main(argv=None) -> int:
