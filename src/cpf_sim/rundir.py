@@ -19,15 +19,12 @@ __all__ = ["write_run_folder"]
 
 
 def write_run_folder(out: Path, scenario: Scenario, series: RunSeries, mode: str,
-                     wall: float, recording: dict | None = None) -> dict:
+                     wall: float, recording: dict | None = None, *,
+                     figures: bool = True) -> dict:
     """summary.json, series.npz and the figures, all from the series; returns the summary.
     `recording`: what a distributed run's recording holds (complete, what is missing, the
-    messages the recorder filed apart), summary.json's `recording` (null in-process)."""
-    # matplotlib takes ~0.5 s to import: only when figures are written, not for
-    # `cpf-run --help` or a refused scenario
-    from .plots import write_figures
-    from .plots_channel import write_channel_figure
-
+    messages the recorder filed apart), summary.json's `recording` (null in-process).
+    `figures=False` leaves the figures out (a parameter sweep's cells, by default)."""
     summary = summarize(series, scenario=scenario.name, mode=mode, seed=scenario.seed,
                         t_final=scenario.t_final, edges=list(scenario.graph.edges),
                         offsets=scenario.offsets, windows=scenario.windows, wall_s=wall,
@@ -43,6 +40,13 @@ def write_run_folder(out: Path, scenario: Scenario, series: RunSeries, mode: str
         write_frames_csv(out / "frames.csv", series)
     write_summary(out / "summary.json", summary)
     series.save(out / "series.npz")
+    if not figures:
+        return summary
+    # matplotlib takes ~0.5 s to import: only when figures are written, not for
+    # `cpf-run --help` or a refused scenario
+    from .plots import write_figures
+    from .plots_channel import write_channel_figure
+
     write_figures(series, out, edges=list(scenario.graph.edges), offsets=scenario.offsets,
                   title=scenario.name, windows=scenario.windows)
     if acoustic is not None:
