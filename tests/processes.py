@@ -4,17 +4,18 @@ import signal
 import subprocess
 
 
-def stop(procs) -> None:
-    """SIGINT every live process (group), then SIGKILL what is left after 5 s."""
+def stop(procs, sig: int = signal.SIGINT, grace: float = 5.0) -> None:
+    """`sig` (SIGINT) to every live process (group), then SIGKILL what is left after
+    `grace` seconds."""
     for p in procs:
         if p.poll() is None:
             try:
-                os.killpg(p.pid, signal.SIGINT)
+                os.killpg(p.pid, sig)
             except ProcessLookupError:
                 pass
     for p in procs:
         try:
-            p.wait(timeout=5)
+            p.wait(timeout=grace)
         except subprocess.TimeoutExpired:
             os.killpg(p.pid, signal.SIGKILL)
             p.wait()

@@ -56,18 +56,7 @@ def without_wall(summary: dict) -> dict:
 def terminate(procs: list[subprocess.Popen]) -> None:
     """SIGTERM every process group, workers first (a dask process takes ~10 s to end on
     SIGINT, ~1 s on SIGTERM); SIGKILL what is left after 10 s."""
-    for p in reversed(procs):
-        if p.poll() is None:
-            try:
-                os.killpg(p.pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
-    for p in procs:
-        try:
-            p.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait()
+    stop(list(reversed(procs)), signal.SIGTERM, grace=10.0)
 
 
 def start(args: list[str], log: Path) -> subprocess.Popen:

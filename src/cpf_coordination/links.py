@@ -18,7 +18,7 @@ from .graph import Graph
 from .loss import BurstChannel, GilbertElliott
 from .packets import BROADCAST, Packet
 
-__all__ = ["DelayModel", "NoDelay", "ConstantDelay", "UniformDelay", "SinusoidDelay",
+__all__ = ["inbox_of", "DelayModel", "NoDelay", "ConstantDelay", "UniformDelay", "SinusoidDelay",
            "delivery_step", "LinkModel", "RelayCounters", "Relay", "Kinematics", "kinematics"]
 
 _CEIL_TOL = 1e-9
@@ -91,6 +91,18 @@ class SinusoidDelay(DelayModel):
 
     def delay(self, t, rng):
         return self.base + self.amplitude * math.sin(2.0 * math.pi * t / self.period + self.phase)
+
+
+def inbox_of(due: list[tuple[int, Packet]], counters) -> dict[int, list[Packet]]:
+    """(receiver, packet) pairs due at one step as each receiver's inbox, in (sender, kind,
+    sequence) order; counts them delivered. Every medium delivers this way."""
+    inbox: dict[int, list[Packet]] = defaultdict(list)
+    for r, p in due:
+        inbox[r].append(p)
+    for packets in inbox.values():
+        packets.sort(key=Packet.order_key)
+        counters.delivered += len(packets)
+    return dict(inbox)
 
 
 def delivery_step(step: int, tau: float, dt: float) -> int:
@@ -217,13 +229,7 @@ class Relay:
 
     def due(self, step: int) -> dict[int, list[Packet]]:
         """Packets to deliver at `step`, per receiver, in (sender, kind, sequence) order."""
-        inbox: dict[int, list[Packet]] = defaultdict(list)
-        for r, p in self._due.pop(step, []):
-            inbox[r].append(p)
-        for packets in inbox.values():
-            packets.sort(key=Packet.order_key)
-            self.counters.delivered += len(packets)
-        return dict(inbox)
+        return inbox_of(self._due.pop(step, []), self.counters)
 
     @property
     def in_flight(self) -> int:

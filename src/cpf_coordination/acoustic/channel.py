@@ -14,7 +14,7 @@ from collections import Counter, defaultdict
 import numpy as np
 
 from ..graph import Graph
-from ..links import Kinematics, RelayCounters
+from ..links import Kinematics, RelayCounters, inbox_of
 from ..loss import BurstChannel
 from ..packets import BROADCAST, Kind, Packet
 from .config import AcousticConfig
@@ -100,13 +100,7 @@ class AcousticChannel:
 
     def due(self, step: int) -> dict[int, list[Packet]]:
         """Packets to deliver at `step`, per receiver, in (sender, kind, sequence) order."""
-        inbox: dict[int, list[Packet]] = defaultdict(list)
-        for r, p in self._due.pop(step, []):
-            inbox[r].append(p)
-        for packets in inbox.values():
-            packets.sort(key=Packet.order_key)
-            self.counters.delivered += len(packets)
-        return dict(inbox)
+        return inbox_of(self._due.pop(step, []), self.counters)
 
     def holds(self, packet: Packet) -> bool:
         """True while a frame of the packet is queued, on the air or in flight."""
