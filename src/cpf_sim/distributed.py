@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .domain import allocate_domain
+from .hosts import LocalHosts, NetnsHosts, make_hosts
 from .keys import RunKeys
 from .scenario import Scenario
 
@@ -44,11 +45,12 @@ class NodeProcess:
             return ""
 
 
-def _die_with_parent(parent: int):
+def _die_with_parent(parent: int, enter=None):
     """preexec_fn: the child gets SIGTERM when the launcher dies, however it dies
     (PR_SET_PDEATHSIG), exits at once if the launcher is already gone, and takes the default
     INT/TERM dispositions unblocked (the launcher blocks them around the fork, so that an
-    interrupt cannot reach Python code in the child between fork and exec)."""
+    interrupt cannot reach Python code in the child between fork and exec); then `enter()`
+    puts it on its host (a network namespace: `cpf_sim.hosts`)."""
     libc = ctypes.CDLL(None, use_errno=True)
 
     def arm():
@@ -58,6 +60,8 @@ def _die_with_parent(parent: int):
         for sig in _INTERRUPTS:
             signal.signal(sig, signal.SIG_DFL)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, _INTERRUPTS)
+        if enter is not None:
+            enter()
     return arm
 
 
@@ -73,9 +77,11 @@ class Launch:
 
     procs: list[NodeProcess] = field(default_factory=list)
     keep_fds: tuple[int, ...] = ()
+    hosts: LocalHosts | NetnsHosts = field(default_factory=LocalHosts)   # where `name` runs
 
     def start(self, name: str, args: list[str], env: dict, log_dir: Path,
               stdout=None) -> NodeProcess:
+        env, enter = self.hosts.env(name, env), self.hosts.enter(name)
         log = log_dir / f"{name}.log"
         handle = open(log, "w")
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _INTERRUPTS)
@@ -84,7 +90,7 @@ class Launch:
                                      stdout=stdout or handle, stderr=handle,
                                      stdin=subprocess.DEVNULL, text=True,
                                      pass_fds=self.keep_fds,
-                                     preexec_fn=_die_with_parent(os.getpid()))
+                                     preexec_fn=_die_with_parent(os.getpid(), enter))
         finally:
             handle.close()
             signal.pthread_sigmask(signal.SIG_SETMASK, blocked)   # a pending one fires here
@@ -140,30 +146,38 @@ class RunFiles:
 def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str = "lockstep",
                     rate: float = 1.0, timeout: float = 10.0, log=sys.stderr,
                     record: bool = True, stop_on_divergence: bool = False,
-                    keys_file: Path | None = None) -> Path | None:
+                    keys_file: Path | None = None, hosts: str = "local",
+                    remote: tuple[str, ...] = (), domain_id: int | None = None,
+                    join_timeout: float = 60.0) -> Path | None:
     """Run the scenario as separate ROS 2 processes; returns the recording's directory.
 
     `out/scenario.yaml` must hold the resolved scenario (run.py writes it). A fresh key set is
     made for the run unless `keys_file` names pre-provisioned keys. Raises RunFailed with the
     clock's or the failing node's message when the run does not complete. `record=False`
     (benchmarks only: a run is analysed from its recording) runs without the recorder and
-    returns None."""
+    returns None. `hosts`: "local", or "netns" (a network namespace per host, `cpf_sim.hosts`).
+    `remote`: vehicles not started here, which join from elsewhere (`run_vehicle.sh`) on
+    domain `domain_id` (default: any free one) within `join_timeout` s."""
     log_dir = out / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
-    with RunKeys(scenario.names, keys_file) as keys, allocate_domain() as lease:
+    with RunKeys(scenario.names, keys_file) as keys, \
+            allocate_domain(domain_id, exact=domain_id is not None) as lease, \
+            make_hosts(hosts, scenario.names, out / "hosts") as places:
         env = lease.env()
         env["PYTHONUNBUFFERED"] = "1"
         print(f"[cpf] ROS_DOMAIN_ID={lease.domain_id} (attach with: scripts/cpf topic list "
               f"--domain-id {lease.domain_id})", file=log, flush=True)
+        for line in [*places.describe(), *_joining(remote, lease.domain_id, join_timeout)]:
+            print(f"[cpf] {line}", file=log, flush=True)
         files = RunFiles((out / "scenario.yaml").resolve(),
                          Path(scenario.file).resolve().parent, keys.path.resolve())
-        launch = Launch(keep_fds=(lease.fd,))
+        launch = Launch(keep_fds=(lease.fd,), hosts=places)
         try:
             _start_nodes(launch, scenario, files, out / "recording" if record else None,
-                         env, log_dir)
+                         env, log_dir, remote)
             clock = launch.start("clock", files.args(
                 "cpf_sim.ros.clock", "-p", f"mode:={mode}", "-p", f"rate:={float(rate)}",
-                "-p", f"timeout:={float(timeout)}",
+                "-p", f"timeout:={float(timeout)}", "-p", f"startup_timeout:={join_timeout}",
                 "-p", f"stop_on_divergence:={str(stop_on_divergence).lower()}",
                 "-p", f"recorder:={str(record).lower()}"), env, log_dir, stdout=subprocess.PIPE)
             _follow_clock(clock, launch, _removing_keys(keys, progress))
@@ -173,6 +187,18 @@ def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str =
             return _wait_for_recorder(launch, out / "recording") if record else None
         finally:
             launch.stop(order=["recorder"])
+            traffic = places.traffic()
+            if traffic:
+                print("[cpf] bridge traffic, MB received/sent: " + ", ".join(
+                    f"{h} {rx / 1e6:.2f}/{tx / 1e6:.2f}" for h, (rx, tx) in traffic.items()),
+                    file=log, flush=True)
+
+
+def _joining(remote: tuple[str, ...], domain_id: int, join_timeout: float) -> list[str]:
+    """What a remote vehicle's host must run, said once per vehicle."""
+    return [f"waiting up to {join_timeout:g} s for {name} to join: scripts/run_vehicle.sh "
+            f"SCENARIO {name} --domain-id {domain_id} --keys KEYS (this run's scenario, "
+            "options and key file)" for name in remote]
 
 
 def _removing_keys(keys: RunKeys, progress):
@@ -186,14 +212,14 @@ def _removing_keys(keys: RunKeys, progress):
 
 
 def _start_nodes(launch: Launch, scenario: Scenario, files: RunFiles, recording: Path | None,
-                 env: dict, log_dir: Path) -> None:
-    """The recorder (when recording), the relay and one process per vehicle."""
+                 env: dict, log_dir: Path, remote: tuple[str, ...] = ()) -> None:
+    """The recorder (when recording), the relay and one process per vehicle not `remote`."""
     recorder_flag = ("-p", f"recorder:={str(recording is not None).lower()}")
     if recording is not None:
         launch.start("recorder", files.args("cpf_sim.ros.recorder",
                                             "-p", f"output:={recording}"), env, log_dir)
     launch.start("relay", files.args("cpf_sim.ros.relay", *recorder_flag), env, log_dir)
-    for name in scenario.names:
+    for name in (n for n in scenario.names if n not in remote):
         launch.start(name, files.args("cpf_sim.ros.vehicle", "-r", f"__ns:=/{name}",
                                       "-p", f"vehicle:={name}", *recorder_flag), env, log_dir)
 

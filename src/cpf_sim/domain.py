@@ -44,12 +44,21 @@ class DomainLease:
         self.release()
 
 
-def allocate_domain(preferred: int | None = None) -> DomainLease:
+class DomainHeld(RuntimeError):
+    """The domain asked for is held by another run on this host."""
+
+
+MAX_DOMAIN = 232    # Fast DDS: port 7400 + 250 * domain + offsets must stay below 65536
+
+
+def allocate_domain(preferred: int | None = None, exact: bool = False) -> DomainLease:
+    """A free domain, from `preferred` on; with `exact`, `preferred` itself (any of
+    0..MAX_DOMAIN: a fleet's hosts agree on it) or RuntimeError when another run holds it."""
     LOCK_DIR.mkdir(parents=True, exist_ok=True)
     span = LAST - FIRST + 1
     start = preferred if preferred is not None else FIRST + os.getpid() % span
-    for offset in range(span):
-        domain = FIRST + (start - FIRST + offset) % span
+    for offset in range(1 if exact else span):
+        domain = start if exact else FIRST + (start - FIRST + offset) % span
         handle = open(LOCK_DIR / f"{domain}.lock", "w")
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -57,4 +66,6 @@ def allocate_domain(preferred: int | None = None) -> DomainLease:
             handle.close()
             continue
         return DomainLease(domain, handle)
+    if exact:
+        raise DomainHeld(f"ROS domain {start} is held by another cpf run on this host")
     raise RuntimeError(f"no free ROS domain in {FIRST}..{LAST} (all held by other cpf runs)")

@@ -2,6 +2,8 @@
 
     run_scenario.sh [SCENARIO.yaml] [--mode inprocess|distributed] [--out DIR] [--seed N]
                     [--t-final S] [--set key=value]... [--keys FILE]
+                    [--hosts local|netns] [--remote VEHICLE[,VEHICLE]]... [--domain-id N]
+                    [--join-timeout S]
 
 Everything is checked before anything starts; bad input is refused with one line (exit 2).
 Ctrl-C or SIGTERM at any moment ends the run with one line (exit 130); a divergence with
@@ -31,6 +33,8 @@ import yaml  # noqa: E402
 
 from cpf_coordination.config import ConfigError  # noqa: E402
 from cpf_sim.argtypes import positive_float  # noqa: E402
+from cpf_sim.domain import MAX_DOMAIN  # noqa: E402
+from cpf_sim.hosts import netns_unavailable  # noqa: E402
 from cpf_sim.rundir import write_run_folder  # noqa: E402
 from cpf_sim.scenario import DEFAULT_SCENARIO, Scenario, load_scenario  # noqa: E402
 from cpf_sim.series import bytes_needed  # noqa: E402
@@ -61,7 +65,50 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--keys", type=Path, metavar="FILE",
                    help="distributed mode: pre-provisioned keys (cpf keys create) instead of a "
                         "fresh set for this run")
+    p.add_argument("--hosts", choices=("local", "netns"), default="local",
+                   help="distributed mode: every node on this host (default), or one network "
+                        "namespace per vehicle and one for clock, relay and recorder (root)")
+    p.add_argument("--remote", action="append", default=[], metavar="VEHICLE[,VEHICLE]",
+                   help="distributed mode: do not start these vehicles; wait for them to join "
+                        "(scripts/run_vehicle.sh on their hosts); needs --keys (repeatable)")
+    p.add_argument("--domain-id", dest="domain_id", metavar="N",
+                   help="distributed mode: the ROS domain (0..232; default: a free one)")
+    p.add_argument("--join-timeout", dest="join_timeout", default="60", metavar="S",
+                   help="distributed mode: seconds every node has to be ready (default 60)")
     return p.parse_args(argv)
+
+
+def check_fleet(args, scenario: Scenario) -> None:
+    """--hosts, --remote, --domain-id and --join-timeout: Refused unless the run can use them
+    (sets args.remote to a tuple of names, args.domain_id to an int or None)."""
+    remote = tuple(n.strip() for item in args.remote for n in item.split(",") if n.strip())
+    unknown = [n for n in remote if n not in scenario.names]
+    if unknown:
+        raise Refused(f"--remote refused: {', '.join(unknown)}: expected vehicles of the "
+                      f"scenario {scenario.names}")
+    if (remote or args.hosts != "local" or args.domain_id is not None) \
+            and args.mode != "distributed":
+        raise Refused("--hosts, --remote and --domain-id refused: expected --mode distributed")
+    if remote and args.keys is None:
+        raise Refused("--remote refused: a remote vehicle needs the run's keys: expected "
+                      "--keys FILE (scripts/cpf keys create FILE --scenario SCENARIO), the "
+                      "same file on every host")
+    args.remote = remote
+    if args.domain_id is not None:
+        try:
+            args.domain_id = int(args.domain_id)
+        except ValueError:
+            args.domain_id = -1
+        if not 0 <= args.domain_id <= MAX_DOMAIN:
+            raise Refused(f"--domain-id refused: expected an integer in 0..{MAX_DOMAIN}")
+    try:
+        args.join_timeout = float(args.join_timeout)
+    except ValueError:
+        args.join_timeout = float("nan")
+    if not args.join_timeout > 0:
+        raise Refused("--join-timeout refused: expected a positive number of seconds")
+    if args.hosts == "netns" and (reason := netns_unavailable()):
+        raise Refused(f"--hosts netns refused: {reason}")
 
 
 class ProgressLine:
@@ -155,6 +202,7 @@ def main(argv=None) -> int:
     stage = {"name": "starting", "out": None, "mode": args.mode}
     try:
         scenario = load(args)
+        check_fleet(args, scenario)
         out = args.out or default_out(scenario)
         claim_run_folder(out)
         stage["out"] = out
@@ -198,14 +246,19 @@ def run_distributed_mode(args, scenario: Scenario, out: Path, stage: dict) -> di
     when the run failed (the message printed, and what was recorded summarised)."""
     # the launcher and the recording reader: only this mode needs them
     from cpf_sim.distributed import RunFailed, run_distributed
+    from cpf_sim.domain import DomainHeld
     from cpf_sim.recording import RecordingError
     from cpf_sim.recording.rebuild import analyze_recording
     try:
         recording = run_distributed(scenario, out, ProgressLine(scenario), mode=args.clock,
                                     rate=args.rate, stop_on_divergence=args.stop_on_divergence,
-                                    keys_file=args.keys)
+                                    keys_file=args.keys, hosts=args.hosts,
+                                    remote=args.remote, domain_id=args.domain_id,
+                                    join_timeout=args.join_timeout)
     except ConfigError as exc:
         raise Refused(f"keys refused: {exc}") from None
+    except DomainHeld as exc:
+        raise Refused(f"--domain-id refused: {exc}") from None
     except RunFailed as exc:
         print(f"\n[cpf] run failed: {exc}", file=sys.stderr)
         try:                       # what was recorded, said to be incomplete in summary.json

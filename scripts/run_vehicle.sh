@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# Run one vehicle of a run on this host (a real fleet: README, "A real fleet").
+#   scripts/run_vehicle.sh SCENARIO VEHICLE --domain-id N --keys FILE
+#                          [--seed N] [--t-final S] [--set key=value]...
+# The rest of the run: scripts/run_scenario.sh SCENARIO ... --remote VEHICLE --keys FILE on
+# another host, with the same scenario options. Sets the venv up first when it is missing or
+# out of date (scripts/setup.sh). Environment: CPF_VENV (default <checkout>/.venv), PYTHON.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+VENV="${CPF_VENV:-$ROOT/.venv}"
+trap 'echo "[cpf] interrupted while setting up: nothing was run" >&2; exit 130' INT TERM
+"$ROOT/scripts/setup.sh" --quiet >&2
+trap - INT TERM
+exec "$VENV/bin/python" -m cpf_sim.run_vehicle "$@"

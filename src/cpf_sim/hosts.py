@@ -1,0 +1,261 @@
+"""Hosts of a distributed run: all on this one (`local`), or one Linux network namespace each
+(`netns`), emulating a fleet whose every vehicle is a machine of its own.
+
+With `netns` the run makes, and removes at its end (`NetnsHosts.__exit__`):
+
+- a *switch* namespace holding a Linux bridge and nothing else (no physical interface, no
+  address, no forwarding): the bridge is the whole network;
+- one namespace per host (`base` for the clock, the relay and the recorder; one per
+  vehicle), each with loopback up and one veth (`cpf0`) on the bridge, addressed in
+  198.18.0.0/24 (RFC 2544's benchmarking range), a route for that subnet and one for
+  multicast on the veth (DDS discovery), and no default route: no packet can leave the
+  bridge;
+- one Fast DDS profile per host (`fastdds-<host>.xml`): UDPv4 only, on the host's address
+  only (no shared memory, no loopback), so every byte between nodes crosses the bridge.
+
+Nothing is created in the initial namespace, so the run cannot disturb the machine's network,
+and removing the namespaces removes everything (a veth dies with its namespace). Names carry
+the launcher's pid (`cpf-<pid>-<host>`): a launcher killed with SIGKILL leaves its namespaces
+behind (its processes die with it), and the next netns run removes those whose pid is gone.
+ROS-free; needs root and `ip` (iproute2): `netns_unavailable()` says why not.
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+__all__ = ["SUBNET", "BASE", "LocalHosts", "NetnsHosts", "netns_unavailable",
+           "sweep_stale_namespaces", "transport_profile", "PROFILE_VARIABLES", "make_hosts",
+           "HostsError"]
+
+SUBNET = "198.18.0.0/24"
+BASE = "base"                  # the host of the clock, the relay and the recorder
+VETH = "cpf0"                  # each host's interface on the bridge (same name everywhere)
+_NAME = re.compile(r"^cpf-(\d+)-")
+_CLONE_NEWNET = 0x40000000
+# Fast DDS 2.x reads the first, 3.x the second; set both so that either finds the profile
+PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+class HostsError(RuntimeError):
+    """The hosts could not be made (one line: what failed and why)."""
+
+
+class LocalHosts:
+    """Every node on this host, over whatever transport Fast DDS picks (shared memory)."""
+
+    def env(self, process: str, env: dict) -> dict:
+        return env
+
+    def enter(self, process: str):
+        return None
+
+    def describe(self) -> list[str]:
+        return []
+
+    def traffic(self) -> dict[str, tuple[int, int]]:
+        return {}
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return None
+
+
+def netns_unavailable() -> str | None:
+    """Why network-namespace hosts cannot be made here, or None when they can."""
+    if os.geteuid() != 0:
+        return "network namespaces need root (CAP_SYS_ADMIN, CAP_NET_ADMIN)"
+    if shutil.which("ip") is None:
+        return "network namespaces need the `ip` command (iproute2)"
+    return None
+
+
+def _ip(*args: str) -> str:
+    result = subprocess.run(["ip", *args], capture_output=True, text=True, timeout=10)
+    if result.returncode != 0:
+        raise HostsError(f"ip {' '.join(args)}: {result.stderr.strip() or result.returncode}")
+    return result.stdout
+
+
+def _namespaces() -> list[str]:
+    out = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True,
+                         timeout=10).stdout
+    return [line.split()[0] for line in out.splitlines() if line.strip()]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def sweep_stale_namespaces() -> list[str]:
+    """Remove the namespaces of netns runs whose launcher is gone; returns their names."""
+    stale = [ns for ns in _namespaces()
+             if (m := _NAME.match(ns)) and not _alive(int(m.group(1)))]
+    for ns in stale:
+        subprocess.run(["ip", "netns", "delete", ns], capture_output=True, timeout=10)
+    return stale
+
+
+def transport_profile(address: str) -> str:
+    """A Fast DDS XML profile: UDPv4 only (no built-in shared-memory transport), sending and
+    listening on `address` alone, made the default participant profile."""
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<!-- cpf netns host {address}: UDPv4 only, on this host's bridge address (no shared memory) -->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>cpf_udp</transport_id>
+        <type>UDPv4</type>
+        <interfaceWhiteList>
+          <address>{address}</address>
+        </interfaceWhiteList>
+      </transport_descriptor>
+    </transport_descriptors>
+    <participant profile_name="cpf_host" is_default_profile="true">
+      <rtps>
+        <userTransports>
+          <transport_id>cpf_udp</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
+"""
+
+
+def _enter_namespace(path: str):
+    """preexec step: move the child into the namespace at `path` (setns), before exec."""
+    libc = ctypes.CDLL(None, use_errno=True)
+
+    def enter():
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            if libc.setns(fd, _CLONE_NEWNET) != 0:
+                os._exit(126)
+        finally:
+            os.close(fd)
+    return enter
+
+
+class NetnsHosts:
+    """One network namespace per host on a private bridge; see the module's docstring.
+
+    `hosts`: the host names (BASE first, then the vehicles; remote vehicles get a host too,
+    with nothing started in it). A node process runs on the host of its name, or on BASE.
+    """
+
+    def __init__(self, hosts: list[str], profile_dir: Path, pid: int | None = None):
+        if len(hosts) > 250:
+            raise HostsError(f"{len(hosts)} hosts: 198.18.0.0/24 holds at most 250")
+        self.hosts = list(hosts)
+        self.profile_dir = Path(profile_dir)
+        self.tag = f"cpf-{pid or os.getpid()}"
+        self.switch = f"{self.tag}-switch"
+        self.created: list[str] = []
+
+    def namespace(self, host: str) -> str:
+        return f"{self.tag}-{host}"
+
+    def address(self, host: str) -> str:
+        return f"198.18.0.{self.hosts.index(host) + 1}"
+
+    def profile(self, host: str) -> Path:
+        return self.profile_dir / f"fastdds-{host}.xml"
+
+    def host_of(self, process: str) -> str:
+        return process if process in self.hosts else BASE
+
+    # -- for the launcher ---------------------------------------------------------------------
+    def env(self, process: str, env: dict) -> dict:
+        """`env` with the transport profile of the process's host."""
+        env = dict(env)
+        for var in PROFILE_VARIABLES:
+            env[var] = str(self.profile(self.host_of(process)))
+        env.pop("ROS_LOCALHOST_ONLY", None)
+        return env
+
+    def enter(self, process: str):
+        """The preexec step that puts the process on its host."""
+        return _enter_namespace(f"/run/netns/{self.namespace(self.host_of(process))}")
+
+    def describe(self) -> list[str]:
+        return [f"host {h}: netns {self.namespace(h)}, {self.address(h)}" for h in self.hosts]
+
+    def traffic(self) -> dict[str, tuple[int, int]]:
+        """Bytes each host received and sent over the bridge so far (its veth's counters)."""
+        counts = {}
+        for host in self.hosts:
+            try:
+                link = json.loads(_ip("-n", self.namespace(host), "-s", "-j", "link", "show",
+                                      "dev", VETH))[0]["stats64"]
+                counts[host] = (link["rx"]["bytes"], link["tx"]["bytes"])
+            except (HostsError, KeyError, IndexError, ValueError):
+                pass
+        return counts
+
+    # -- making and removing ------------------------------------------------------------------
+    def __enter__(self):
+        reason = netns_unavailable()
+        if reason:
+            raise HostsError(reason)
+        sweep_stale_namespaces()
+        try:
+            self._make()
+        except BaseException:
+            self.remove()
+            raise
+        return self
+
+    def __exit__(self, *exc):
+        self.remove()
+
+    def _add(self, ns: str) -> None:
+        _ip("netns", "add", ns)
+        self.created.append(ns)
+
+    def _make(self) -> None:
+        self.profile_dir.mkdir(parents=True, exist_ok=True)
+        self._add(self.switch)
+        _ip("-n", self.switch, "link", "add", "br0", "type", "bridge")
+        _ip("-n", self.switch, "link", "set", "br0", "up")
+        for i, host in enumerate(self.hosts):
+            ns, port = self.namespace(host), f"p{i}"
+            self._add(ns)
+            _ip("-n", ns, "link", "set", "lo", "up")
+            _ip("-n", self.switch, "link", "add", port, "type", "veth", "peer", "name", VETH,
+                "netns", ns)
+            _ip("-n", self.switch, "link", "set", port, "master", "br0", "up")
+            _ip("-n", ns, "link", "set", VETH, "multicast", "on", "up")
+            _ip("-n", ns, "addr", "add", f"{self.address(host)}/24", "dev", VETH)
+            _ip("-n", ns, "route", "add", "224.0.0.0/4", "dev", VETH)
+            self.profile(host).write_text(transport_profile(self.address(host)))
+
+    def remove(self) -> None:
+        """Delete every namespace this run made (the bridge and the veths go with them)."""
+        for ns in reversed(self.created):
+            subprocess.run(["ip", "netns", "delete", ns], capture_output=True, timeout=10)
+        self.created = []
+
+
+def make_hosts(kind: str, vehicles: list[str], profile_dir: Path) -> LocalHosts | NetnsHosts:
+    """The hosts of a run: "local" (one host), or "netns" (BASE plus one per vehicle)."""
+    if kind == "netns":
+        return NetnsHosts([BASE, *vehicles], profile_dir)
+    if kind != "local":
+        raise ValueError(f"hosts {kind!r}: expected 'local' or 'netns'")
+    return LocalHosts()

@@ -1,0 +1,105 @@
+"""`scripts/run_vehicle.sh`: one vehicle of a run, on a host of its own (a real fleet).
+
+    run_vehicle.sh SCENARIO VEHICLE --domain-id N --keys FILE
+                   [--seed N] [--t-final S] [--set key=value]...
+
+The rest of the run is `run_scenario.sh SCENARIO ... --remote VEHICLE --keys FILE` on another
+host of the same network: the vehicle joins that run's ROS domain, says it is ready once the
+run's scenario equals the one resolved here (same file and options) and its endpoints are
+matched, steps in lockstep and exits when the run ends. Bad input (an unknown vehicle, a
+missing or unreadable key file, a bad domain id, a bad scenario) is one line and exit 2
+before the node starts; a scenario that differs from the run's is one line and exit 2 too.
+README, "A real fleet".
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import yaml
+
+from cpf_coordination.config import ConfigError
+from cpf_sim.domain import MAX_DOMAIN
+from cpf_sim.keys import read_keys
+from cpf_sim.scenario import Scenario, load_scenario
+
+__all__ = ["main"]
+
+
+class Refused(Exception):
+    """Bad input: one line, exit status 2."""
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="run_vehicle.sh", description=__doc__.split("\n\n")[0])
+    p.add_argument("scenario", help="the run's scenario YAML (the same file as the run's)")
+    p.add_argument("vehicle", help="the name of this host's vehicle in the scenario")
+    p.add_argument("--domain-id", dest="domain_id", metavar="N",
+                   help="the run's ROS domain (run_scenario.sh prints it; --domain-id there)")
+    p.add_argument("--keys", type=Path, metavar="FILE", help="the run's key file")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--t-final", type=float, dest="t_final")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides")
+    return p.parse_args(argv)
+
+
+def check(args) -> tuple[Scenario, int]:
+    """The scenario and the domain id, or Refused."""
+    try:
+        domain = int(args.domain_id) if args.domain_id is not None else None
+    except ValueError:
+        domain = -1
+    if domain is None:
+        raise Refused("--domain-id refused: expected the run's ROS domain, --domain-id N")
+    if not 0 <= domain <= MAX_DOMAIN:
+        raise Refused(f"--domain-id refused: expected an integer in 0..{MAX_DOMAIN}")
+    try:
+        scenario = load_scenario(args.scenario, args.overrides, seed=args.seed,
+                                 t_final=args.t_final)
+    except ConfigError as exc:
+        raise Refused(f"scenario refused: {exc}") from None
+    if args.vehicle not in scenario.names:
+        raise Refused(f"vehicle refused: {args.vehicle[:80]!r}: expected one of the scenario's "
+                      f"vehicles {scenario.names}")
+    if args.keys is None:
+        raise Refused("keys refused: expected --keys FILE, the run's key file "
+                      "(scripts/cpf keys create)")
+    try:
+        read_keys(args.keys, scenario.names)
+    except ConfigError as exc:
+        raise Refused(f"keys refused: {exc}") from None
+    return scenario, domain
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        scenario, domain = check(args)
+    except Refused as exc:
+        print(f"[cpf] {exc}", file=sys.stderr)
+        return 2
+    # the node reads the resolved scenario, as the run's nodes read <run>/scenario.yaml
+    folder = Path(tempfile.mkdtemp(prefix=f"cpf-{args.vehicle}-"))
+    try:
+        resolved = folder / "scenario.yaml"
+        resolved.write_text(yaml.safe_dump(scenario.data, sort_keys=False))
+        os.environ["ROS_DOMAIN_ID"] = str(domain)
+        print(f"[cpf] {args.vehicle} of {scenario.name} joining ROS_DOMAIN_ID={domain}",
+              file=sys.stderr, flush=True)
+        # rclpy is imported only now: a refusal above costs no ROS start-up
+        from cpf_sim.ros.remote_vehicle import main as vehicle_main
+        return vehicle_main([
+            "--ros-args", "-r", f"__ns:=/{args.vehicle}", "-p", f"vehicle:={args.vehicle}",
+            "-p", f"scenario_file:={resolved}",
+            "-p", f"base_dir:={Path(scenario.file).resolve().parent}",
+            "-p", f"keys_file:={args.keys.resolve()}"])
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
