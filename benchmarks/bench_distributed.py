@@ -1,11 +1,13 @@
 """Benchmark: the paper scenario in-process, distributed (lockstep), and a bare barrier.
 
-    .venv/bin/python benchmarks/bench_distributed.py [SCENARIO] [--t-final S]
+    .venv/bin/python benchmarks/bench_distributed.py [SCENARIO] [--t-final S] [--hosts netns]
 
 Prints wall time, per-step cost and real-time factor of each; the bare barrier is the clock
 node with as many do-nothing participants as the distributed run has (vehicles + relay; named
 participant0, ... so that none is held to the relay's ack rule),
-stepping the same number of steps. This is a benchmark, not a test: it asserts nothing.
+stepping the same number of steps. With `--hosts netns` every process but the clock's group
+runs on a network namespace of its own and all traffic is UDP over a bridge (cpf_sim.hosts),
+for the barrier too. This is a benchmark, not a test: it asserts nothing.
 """
 import argparse
 import os
@@ -20,6 +22,7 @@ import yaml
 
 from cpf_sim.distributed import Launch, RunFiles, run_distributed
 from cpf_sim.domain import allocate_domain
+from cpf_sim.hosts import BASE, make_hosts
 from cpf_sim.keys import RunKeys
 from cpf_sim.run import main as run_main
 from cpf_sim.runner import run_inprocess
@@ -28,13 +31,15 @@ from cpf_sim.scenario import DEFAULT_SCENARIO, load_scenario
 HERE = Path(__file__).resolve().parent
 
 
-def bare_barrier(scenario, participants: list[str], workdir: Path) -> float:
+def bare_barrier(scenario, participants: list[str], workdir: Path, hosts: str = "local"
+                 ) -> float:
     """The clock stepping do-nothing participants (signed acks, as the run's nodes)."""
     scenario_file = workdir / "scenario.yaml"
     scenario_file.write_text(yaml.safe_dump(scenario.data, sort_keys=False))
     keys = RunKeys(scenario.names)
     lease = allocate_domain()
-    launch = Launch()
+    places = make_hosts(hosts, participants, workdir / "hosts")
+    launch = Launch(hosts=places.__enter__())
     try:
         env = lease.env()
         for name in participants:
@@ -55,6 +60,7 @@ def bare_barrier(scenario, participants: list[str], workdir: Path) -> float:
         return wall
     finally:
         launch.stop()
+        places.__exit__(None, None, None)
         lease.release()
         keys.remove()
 
@@ -63,12 +69,15 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO))
     ap.add_argument("--t-final", type=float)
+    ap.add_argument("--hosts", choices=("local", "netns"), default="local")
     args = ap.parse_args()
     scenario = load_scenario(args.scenario, t_final=args.t_final)
     steps, t_final = scenario.n_steps, scenario.t_final
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}; scenario {scenario.name}: {steps} steps, "
-          f"{len(scenario.names)} vehicles")
+          f"{len(scenario.names)} vehicles; hosts {args.hosts}"
+          + (f" ({BASE} + one per participant, UDP over a bridge)" if args.hosts != "local"
+             else " (one host, shared memory)"))
 
     def report(label, wall):
         print(f"{label:34s} wall {wall:8.2f} s   {wall / steps * 1e3:7.3f} ms/step   "
@@ -79,9 +88,10 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         participants = [f"participant{i}" for i in range(len(scenario.names) + 1)]
         report(f"bare barrier ({len(participants)} participants)",
-               bare_barrier(scenario, participants, Path(tmp)))
+               bare_barrier(scenario, participants, Path(tmp), args.hosts))
         out = Path(tmp) / "run"
-        argv = [args.scenario, "--mode", "distributed", "--out", str(out)]
+        argv = [args.scenario, "--mode", "distributed", "--out", str(out), "--hosts",
+                args.hosts]
         if args.t_final:
             argv += ["--t-final", str(args.t_final)]
         start = time.perf_counter()
@@ -97,7 +107,7 @@ def main():
         (bare / "scenario.yaml").write_text(yaml.safe_dump(scenario.data, sort_keys=False))
         last = {}
         run_distributed(scenario, bare, lambda k, wall, *_: last.update(wall=wall),
-                        record=False, log=open(os.devnull, "w"))
+                        record=False, log=open(os.devnull, "w"), hosts=args.hosts)
         report("distributed lockstep, no recorder", last["wall"])
 
 

@@ -199,6 +199,27 @@ def test_interrupted_netns_run_removes_its_namespaces(launcher, tmp_path):
     assert namespaces(f"cpf-{p.pid}-") == []
 
 
+@needs_netns
+@pytest.mark.ros
+def test_namespaces_of_a_killed_launcher_are_swept_by_the_next_run(launcher, tmp_path):
+    run_dir = tmp_path / "run"
+    p = launcher(["scenarios/paper_auv3.yaml", "--hosts", "netns", "--out", str(run_dir)])
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not (run_dir / "recording").exists():
+        time.sleep(0.2)
+    os.kill(p.pid, signal.SIGKILL)                       # no clean-up can run
+    p.wait()
+    left = namespaces(f"cpf-{p.pid}-")
+    assert len(left) == 5                                # what SIGKILL leaves (documented)
+    deadline = time.monotonic() + 30                     # its nodes die with it (PDEATHSIG)
+    while time.monotonic() < deadline and subprocess.run(
+            ["pgrep", "-f", str(run_dir)], capture_output=True).returncode == 0:
+        time.sleep(0.2)
+    assert subprocess.run(["pgrep", "-f", str(run_dir)], capture_output=True).returncode == 1
+    with NetnsHosts([BASE], tmp_path / "next"):          # the next netns run sweeps them
+        assert namespaces(f"cpf-{p.pid}-") == []
+
+
 def _start_remote_vehicle(stderr_lines, run_dir: Path, keys: Path, domain: int, *extra: str):
     """run_vehicle.sh for auv2, started by the test in the namespace the run made for it,
     with the run's transport profile for that host."""

@@ -26,6 +26,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 from pathlib import Path
 
@@ -246,10 +247,15 @@ class NetnsHosts:
             self.profile(host).write_text(transport_profile(self.address(host)))
 
     def remove(self) -> None:
-        """Delete every namespace this run made (the bridge and the veths go with them)."""
-        for ns in reversed(self.created):
-            subprocess.run(["ip", "netns", "delete", ns], capture_output=True, timeout=10)
-        self.created = []
+        """Delete every namespace this run made (the bridge and the veths go with them); a
+        second Ctrl-C waits until that is done, so that no namespace of the run is left."""
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        try:
+            for ns in reversed(self.created):
+                subprocess.run(["ip", "netns", "delete", ns], capture_output=True, timeout=10)
+            self.created = []
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
 
 def make_hosts(kind: str, vehicles: list[str], profile_dir: Path) -> LocalHosts | NetnsHosts:
