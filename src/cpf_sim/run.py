@@ -81,7 +81,8 @@ def parse_args(argv=None) -> argparse.Namespace:
 def check_fleet(args, scenario: Scenario) -> None:
     """--hosts, --remote, --domain-id and --join-timeout: Refused unless the run can use them
     (sets args.remote to a tuple of names, args.domain_id to an int or None)."""
-    remote = tuple(n.strip() for item in args.remote for n in item.split(",") if n.strip())
+    remote = tuple(dict.fromkeys(n.strip() for item in args.remote for n in item.split(",")
+                                 if n.strip()))
     unknown = [n for n in remote if n not in scenario.names]
     if unknown:
         raise Refused(f"--remote refused: {', '.join(unknown)}: expected vehicles of the "
