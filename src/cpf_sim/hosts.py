@@ -167,7 +167,7 @@ class NetnsHosts:
         self.profile_dir = Path(profile_dir)
         self.tag = f"cpf-{pid or os.getpid()}"
         self.switch = f"{self.tag}-switch"
-        self.created: list[str] = []
+        self.made = False                  # remove() has something to do
 
     def namespace(self, host: str) -> str:
         return f"{self.tag}-{host}"
@@ -225,37 +225,59 @@ class NetnsHosts:
     def __exit__(self, *exc):
         self.remove()
 
-    def _add(self, ns: str) -> None:
-        _ip("netns", "add", ns)
-        self.created.append(ns)
-
     def _make(self) -> None:
+        """Three kinds of `ip -batch` (one `ip` process per namespace, not one per command:
+        64 vehicles' hosts take ~0.5 s instead of ~3 s)."""
         self.profile_dir.mkdir(parents=True, exist_ok=True)
-        self._add(self.switch)
-        _ip("-n", self.switch, "link", "add", "br0", "type", "bridge")
-        _ip("-n", self.switch, "link", "set", "br0", "up")
-        for i, host in enumerate(self.hosts):
-            ns, port = self.namespace(host), f"p{i}"
-            self._add(ns)
-            _ip("-n", ns, "link", "set", "lo", "up")
-            _ip("-n", self.switch, "link", "add", port, "type", "veth", "peer", "name", VETH,
-                "netns", ns)
-            _ip("-n", self.switch, "link", "set", port, "master", "br0", "up")
-            _ip("-n", ns, "link", "set", VETH, "multicast", "on", "up")
-            _ip("-n", ns, "addr", "add", f"{self.address(host)}/24", "dev", VETH)
-            _ip("-n", ns, "route", "add", "224.0.0.0/4", "dev", VETH)
+        self.made = True
+        _batch(None, [f"netns add {ns}" for ns in
+                      [self.switch, *(self.namespace(h) for h in self.hosts)]])
+        _batch(self.switch, ["link add br0 type bridge", "link set br0 up", *(
+            line for i, host in enumerate(self.hosts) for line in (
+                f"link add p{i} type veth peer name {VETH} netns {self.namespace(host)}",
+                f"link set p{i} master br0 up"))])
+        _batches({self.namespace(host): [
+            "link set lo up", f"link set {VETH} multicast on up",
+            f"addr add {self.address(host)}/24 dev {VETH}",
+            f"route add 224.0.0.0/4 dev {VETH}"] for host in self.hosts})
+        for host in self.hosts:
             self.profile(host).write_text(transport_profile(self.address(host)))
 
     def remove(self) -> None:
-        """Delete every namespace this run made (the bridge and the veths go with them); a
+        """Delete every namespace of this run (the bridge and the veths go with them); a
         second Ctrl-C waits until that is done, so that no namespace of the run is left."""
+        if not self.made:
+            return
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
         try:
-            for ns in reversed(self.created):
-                subprocess.run(["ip", "netns", "delete", ns], capture_output=True, timeout=10)
-            self.created = []
+            mine = [ns for ns in _namespaces() if ns.startswith(f"{self.tag}-")]
+            subprocess.run(["ip", "-batch", "-"], input="".join(
+                f"netns delete {ns}\n" for ns in mine), capture_output=True, text=True,
+                timeout=60)
+            self.made = False
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+
+
+def _batch(namespace: str | None, lines: list[str]) -> None:
+    _batches({namespace: lines})
+
+
+def _batches(work: dict[str | None, list[str]]) -> None:
+    """`ip [-n NS] -batch -` for each namespace, all at once; HostsError on the first that
+    fails (its first command and ip's message)."""
+    procs = {ns: subprocess.Popen(["ip", *(["-n", ns] if ns else []), "-batch", "-"],
+                                  stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.PIPE, text=True)
+             for ns in work}
+    errors = []
+    for ns, proc in procs.items():
+        _, err = proc.communicate("".join(f"{line}\n" for line in work[ns]), timeout=60)
+        if proc.returncode != 0:
+            errors.append(f"ip {'-n ' + ns + ' ' if ns else ''}-batch ({work[ns][0]} ...): "
+                          f"{' '.join(err.split()) or proc.returncode}")
+    if errors:
+        raise HostsError(errors[0])
 
 
 def make_hosts(kind: str, vehicles: list[str], profile_dir: Path) -> LocalHosts | NetnsHosts:

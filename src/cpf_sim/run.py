@@ -34,7 +34,7 @@ import yaml  # noqa: E402
 from cpf_coordination.config import ConfigError  # noqa: E402
 from cpf_sim.argtypes import positive_float  # noqa: E402
 from cpf_sim.domain import MAX_DOMAIN  # noqa: E402
-from cpf_sim.hosts import netns_unavailable  # noqa: E402
+from cpf_sim.hosts import HostsError, netns_unavailable  # noqa: E402
 from cpf_sim.rundir import write_run_folder  # noqa: E402
 from cpf_sim.scenario import DEFAULT_SCENARIO, Scenario, load_scenario  # noqa: E402
 from cpf_sim.series import bytes_needed  # noqa: E402
@@ -260,6 +260,10 @@ def run_distributed_mode(args, scenario: Scenario, out: Path, stage: dict) -> di
         raise Refused(f"keys refused: {exc}") from None
     except DomainHeld as exc:
         raise Refused(f"--domain-id refused: {exc}") from None
+    except HostsError as exc:                # before any node started
+        print(f"[cpf] run failed: the network namespaces could not be made: {exc}",
+              file=sys.stderr)
+        return None
     except RunFailed as exc:
         print(f"\n[cpf] run failed: {exc}", file=sys.stderr)
         try:                       # what was recorded, said to be incomplete in summary.json
