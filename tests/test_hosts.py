@@ -186,7 +186,8 @@ def test_netns_run_reproduces_inprocess_run(launcher, tmp_path, scenario, t_fina
 
 @needs_netns
 @pytest.mark.ros
-def test_interrupted_netns_run_removes_its_namespaces(launcher, tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_interrupted_netns_run_removes_its_namespaces(launcher, tmp_path, sig):
     run_dir = tmp_path / "run"
     p = launcher(["scenarios/paper_auv3.yaml", "--hosts", "netns", "--out", str(run_dir)])
     deadline = time.monotonic() + 60
@@ -194,7 +195,10 @@ def test_interrupted_netns_run_removes_its_namespaces(launcher, tmp_path):
         time.sleep(0.2)
     assert len(namespaces(f"cpf-{p.pid}-")) == 5          # switch, base, three vehicles
     time.sleep(1.0)
-    os.killpg(p.pid, signal.SIGINT)
+    if sig == signal.SIGINT:
+        os.killpg(p.pid, sig)                            # Ctrl-C: the terminal's whole group
+    else:
+        os.kill(p.pid, sig)                              # SIGTERM: the launcher alone
     assert p.wait(timeout=60) == 130, p.stderr.read()[-2000:]
     assert namespaces(f"cpf-{p.pid}-") == []
 
