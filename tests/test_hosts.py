@@ -337,3 +337,12 @@ def test_run_vehicle_refuses_bad_input(tmp_path, fleet_keys, args, says):
     args = [str(fleet_keys) if a == "KEYS" else str(opened) if a == "OPEN" else a for a in args]
     line = refused([str(ROOT / "scripts" / "run_vehicle.sh"), PAPER, *args], tmp_path)
     assert says in line, line
+
+
+def test_run_scenario_refuses_a_domain_another_run_holds(tmp_path):
+    from cpf_sim.domain import allocate_domain
+    with allocate_domain() as held:
+        line = refused([sys.executable, "-m", "cpf_sim.run", PAPER, "--out",
+                        str(tmp_path / "run"), "--domain-id", str(held.domain_id)], tmp_path)
+    assert f"ROS domain {held.domain_id} is held by another cpf run" in line, line
+    assert not (tmp_path / "run").exists()

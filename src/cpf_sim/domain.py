@@ -53,7 +53,7 @@ MAX_DOMAIN = 232    # Fast DDS: port 7400 + 250 * domain + offsets must stay bel
 
 def allocate_domain(preferred: int | None = None, exact: bool = False) -> DomainLease:
     """A free domain, from `preferred` on; with `exact`, `preferred` itself (any of
-    0..MAX_DOMAIN: a fleet's hosts agree on it) or RuntimeError when another run holds it."""
+    0..MAX_DOMAIN: a fleet's hosts agree on it) or DomainHeld when another run holds it."""
     LOCK_DIR.mkdir(parents=True, exist_ok=True)
     span = LAST - FIRST + 1
     start = preferred if preferred is not None else FIRST + os.getpid() % span

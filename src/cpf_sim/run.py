@@ -33,7 +33,7 @@ import yaml  # noqa: E402
 
 from cpf_coordination.config import ConfigError  # noqa: E402
 from cpf_sim.argtypes import positive_float  # noqa: E402
-from cpf_sim.domain import MAX_DOMAIN  # noqa: E402
+from cpf_sim.domain import MAX_DOMAIN, DomainHeld, allocate_domain  # noqa: E402
 from cpf_sim.hosts import HostsError, netns_unavailable  # noqa: E402
 from cpf_sim.rundir import write_run_folder  # noqa: E402
 from cpf_sim.scenario import DEFAULT_SCENARIO, Scenario, load_scenario  # noqa: E402
@@ -102,6 +102,10 @@ def check_fleet(args, scenario: Scenario) -> None:
             args.domain_id = -1
         if not 0 <= args.domain_id <= MAX_DOMAIN:
             raise Refused(f"--domain-id refused: expected an integer in 0..{MAX_DOMAIN}")
+        try:                # said now, before the run folder; the launcher holds it later
+            allocate_domain(args.domain_id, exact=True).release()
+        except DomainHeld as exc:
+            raise Refused(f"--domain-id refused: {exc}") from None
     try:
         args.join_timeout = float(args.join_timeout)
     except ValueError:
@@ -247,7 +251,6 @@ def run_distributed_mode(args, scenario: Scenario, out: Path, stage: dict) -> di
     when the run failed (the message printed, and what was recorded summarised)."""
     # the launcher and the recording reader: only this mode needs them
     from cpf_sim.distributed import RunFailed, run_distributed
-    from cpf_sim.domain import DomainHeld
     from cpf_sim.recording import RecordingError
     from cpf_sim.recording.rebuild import analyze_recording
     try:
