@@ -144,12 +144,15 @@ def _enter_namespace(path: str):
     libc = ctypes.CDLL(None, use_errno=True)
 
     def enter():
-        fd = os.open(path, os.O_RDONLY)
         try:
-            if libc.setns(fd, _CLONE_NEWNET) != 0:
-                os._exit(126)
-        finally:
-            os.close(fd)
+            fd = os.open(path, os.O_RDONLY)
+        except OSError:
+            fd = -1
+        if fd < 0 or libc.setns(fd, _CLONE_NEWNET) != 0:
+            # stderr is the node's log: the launcher names the node and shows this line
+            os.write(2, f"[cpf] cannot enter the network namespace {path}\n".encode())
+            os._exit(126)
+        os.close(fd)
     return enter
 
 
