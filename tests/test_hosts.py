@@ -111,6 +111,9 @@ def test_netns_hosts_are_isolated_and_removed(tmp_path):
         for host in (BASE, "a", "b"):
             ns = hosts.namespace(host)
             assert "default" not in ip("-n", ns, "route", "show")         # no route out
+            unreachable = subprocess.run(["ip", "-n", ns, "route", "get", "1.1.1.1"],
+                                         capture_output=True, text=True)
+            assert unreachable.returncode != 0 and "unreachable" in unreachable.stderr
             addr = json.loads(ip("-n", ns, "-j", "addr", "show", "dev", VETH))[0]
             assert [a["local"] for a in addr["addr_info"] if a["family"] == "inet"] \
                 == [hosts.address(host)]
@@ -124,6 +127,10 @@ def test_netns_hosts_are_isolated_and_removed(tmp_path):
         assert sorted(x["ifname"] for x in links) == ["br0", "lo", "p0", "p1", "p2"]
         assert not [a for x in links if x["ifname"] != "lo" for a in x["addr_info"]
                     if a["family"] == "inet"]
+        for ns in (hosts.switch, hosts.namespace(BASE)):                   # nothing forwards
+            assert subprocess.run(["ip", "netns", "exec", ns, "cat",
+                                   "/proc/sys/net/ipv4/ip_forward"], capture_output=True,
+                                  text=True).stdout.strip() == "0"
         # nothing was made in the initial namespace
         assert not [x for x in json.loads(ip("-j", "link", "show")) if x["ifname"] == "br0"]
     assert namespaces(f"{hosts.tag}-") == []
