@@ -274,11 +274,17 @@ def _batches(work: dict[str | None, list[str]]) -> None:
                                   stderr=subprocess.PIPE, text=True)
              for ns in work}
     errors = []
-    for ns, proc in procs.items():
-        _, err = proc.communicate("".join(f"{line}\n" for line in work[ns]), timeout=60)
-        if proc.returncode != 0:
-            errors.append(f"ip {'-n ' + ns + ' ' if ns else ''}-batch ({work[ns][0]} ...): "
-                          f"{' '.join(err.split()) or proc.returncode}")
+    try:
+        for ns, proc in procs.items():
+            _, err = proc.communicate("".join(f"{line}\n" for line in work[ns]), timeout=60)
+            if proc.returncode != 0:
+                errors.append(f"ip {'-n ' + ns + ' ' if ns else ''}-batch ({work[ns][0]} "
+                              f"...): {' '.join(err.split()) or proc.returncode}")
+    finally:            # interrupted: none may still be making what remove() is removing
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
     if errors:
         raise HostsError(errors[0])
 
