@@ -36,6 +36,14 @@ class NodeProcess:
     name: str
     popen: subprocess.Popen
     log: Path
+    vehicles: tuple[str, ...] = ()      # the vehicles a vehicle process hosts
+
+    @property
+    def what(self) -> str:
+        """How an error names the process: its node, or the vehicles it hosts."""
+        if len(self.vehicles) > 1:
+            return f"the process of vehicles {', '.join(self.vehicles)}"
+        return f"node {self.name}"
 
     def tail(self, lines: int = 15) -> str:
         try:
@@ -75,7 +83,7 @@ class Launch:
     keep_fds: tuple[int, ...] = ()
 
     def start(self, name: str, args: list[str], env: dict, log_dir: Path,
-              stdout=None) -> NodeProcess:
+              stdout=None, vehicles: tuple[str, ...] = ()) -> NodeProcess:
         log = log_dir / f"{name}.log"
         handle = open(log, "w")
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _INTERRUPTS)
@@ -88,7 +96,7 @@ class Launch:
         finally:
             handle.close()
             signal.pthread_sigmask(signal.SIG_SETMASK, blocked)   # a pending one fires here
-        proc = NodeProcess(name, popen, log)
+        proc = NodeProcess(name, popen, log, vehicles)
         self.procs.append(proc)
         return proc
 
@@ -131,23 +139,26 @@ class RunFiles:
     base_dir: Path
     keys: Path
 
-    def args(self, module: str, *extra: str) -> list[str]:
-        """The command line of node process `module`."""
-        return ["-m", module, "--ros-args", "-p", f"scenario_file:={self.scenario}",
+    def args(self, module: str, *extra: str, before: tuple[str, ...] = ()) -> list[str]:
+        """The command line of node process `module` (`before`: its arguments that are not
+        ROS arguments)."""
+        return ["-m", module, *before, "--ros-args", "-p", f"scenario_file:={self.scenario}",
                 "-p", f"base_dir:={self.base_dir}", "-p", f"keys_file:={self.keys}", *extra]
 
 
 def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str = "lockstep",
                     rate: float = 1.0, timeout: float = 10.0, log=sys.stderr,
                     record: bool = True, stop_on_divergence: bool = False,
-                    keys_file: Path | None = None) -> Path | None:
+                    keys_file: Path | None = None,
+                    vehicles_per_process: int = 1) -> Path | None:
     """Run the scenario as separate ROS 2 processes; returns the recording's directory.
 
     `out/scenario.yaml` must hold the resolved scenario (run.py writes it). A fresh key set is
     made for the run unless `keys_file` names pre-provisioned keys. Raises RunFailed with the
     clock's or the failing node's message when the run does not complete. `record=False`
     (benchmarks only: a run is analysed from its recording) runs without the recorder and
-    returns None."""
+    returns None. `vehicles_per_process` K hosts the vehicles K to a process, in the
+    scenario's order (the results are the same for every K)."""
     log_dir = out / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
     with RunKeys(scenario.names, keys_file) as keys, allocate_domain() as lease:
@@ -160,7 +171,7 @@ def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str =
         launch = Launch(keep_fds=(lease.fd,))
         try:
             _start_nodes(launch, scenario, files, out / "recording" if record else None,
-                         env, log_dir)
+                         env, log_dir, vehicles_per_process)
             clock = launch.start("clock", files.args(
                 "cpf_sim.ros.clock", "-p", f"mode:={mode}", "-p", f"rate:={float(rate)}",
                 "-p", f"timeout:={float(timeout)}",
@@ -186,16 +197,23 @@ def _removing_keys(keys: RunKeys, progress):
 
 
 def _start_nodes(launch: Launch, scenario: Scenario, files: RunFiles, recording: Path | None,
-                 env: dict, log_dir: Path) -> None:
-    """The recorder (when recording), the relay and one process per vehicle."""
+                 env: dict, log_dir: Path, per_process: int = 1) -> None:
+    """The recorder (when recording), the relay and the vehicles, `per_process` to a
+    process (one: the single-vehicle command line, `-r __ns:=/NAME -p vehicle:=NAME`)."""
     recorder_flag = ("-p", f"recorder:={str(recording is not None).lower()}")
     if recording is not None:
         launch.start("recorder", files.args("cpf_sim.ros.recorder",
                                             "-p", f"output:={recording}"), env, log_dir)
     launch.start("relay", files.args("cpf_sim.ros.relay", *recorder_flag), env, log_dir)
-    for name in scenario.names:
-        launch.start(name, files.args("cpf_sim.ros.vehicle", "-r", f"__ns:=/{name}",
-                                      "-p", f"vehicle:={name}", *recorder_flag), env, log_dir)
+    names = scenario.names
+    for group in (names[i:i + per_process] for i in range(0, len(names), per_process)):
+        if len(group) == 1:
+            args = files.args("cpf_sim.ros.vehicle", "-r", f"__ns:=/{group[0]}",
+                              "-p", f"vehicle:={group[0]}", *recorder_flag)
+        else:
+            args = files.args("cpf_sim.ros.vehicle", *recorder_flag, before=tuple(group))
+        launch.start("+".join(group) if len(group) <= 2 else f"{group[0]}..{group[-1]}",
+                     args, env, log_dir, vehicles=tuple(group))
 
 
 def _wait_for_recorder(launch: Launch, recording: Path) -> Path:
@@ -240,5 +258,5 @@ def _follow_clock(clock: NodeProcess, launch: Launch, progress) -> None:
         code = p.popen.returncode
         how = (f"was killed by {signal.Signals(-code).name}" if code < 0
                else f"exited with status {code}")
-        raise RunFailed(f"node {p.name} {how} during the run; its log ({p.log}) ends:\n"
+        raise RunFailed(f"{p.what} {how} during the run; its log ({p.log}) ends:\n"
                         + p.tail(8))

@@ -2,6 +2,7 @@
 
     run_scenario.sh [SCENARIO.yaml] [--mode inprocess|distributed] [--out DIR] [--seed N]
                     [--t-final S] [--set key=value]... [--keys FILE]
+                    [--vehicles-per-process K]
 
 Everything is checked before anything starts; bad input is refused with one line (exit 2).
 Ctrl-C or SIGTERM at any moment ends the run with one line (exit 130); a divergence with
@@ -30,7 +31,7 @@ from pathlib import Path  # noqa: E402
 import yaml  # noqa: E402
 
 from cpf_coordination.config import ConfigError  # noqa: E402
-from cpf_sim.argtypes import positive_float  # noqa: E402
+from cpf_sim.argtypes import positive_float, positive_int  # noqa: E402
 from cpf_sim.rundir import write_run_folder  # noqa: E402
 from cpf_sim.scenario import DEFAULT_SCENARIO, Scenario, load_scenario  # noqa: E402
 from cpf_sim.series import bytes_needed  # noqa: E402
@@ -58,6 +59,10 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="override a scenario value by its dotted path (repeatable)")
     p.add_argument("--stop-on-divergence", action="store_true",
                    help="end the run at the first divergent step (exit status 3)")
+    p.add_argument("--vehicles-per-process", type=positive_int, default=1, metavar="K",
+                   dest="vehicles_per_process",
+                   help="distributed mode: host the vehicles K to a process, each its own node "
+                        "(default 1; the results are the same for every K)")
     p.add_argument("--keys", type=Path, metavar="FILE",
                    help="distributed mode: pre-provisioned keys (cpf keys create) instead of a "
                         "fresh set for this run")
@@ -203,7 +208,8 @@ def run_distributed_mode(args, scenario: Scenario, out: Path, stage: dict) -> di
     try:
         recording = run_distributed(scenario, out, ProgressLine(scenario), mode=args.clock,
                                     rate=args.rate, stop_on_divergence=args.stop_on_divergence,
-                                    keys_file=args.keys)
+                                    keys_file=args.keys,
+                                    vehicles_per_process=args.vehicles_per_process)
     except ConfigError as exc:
         raise Refused(f"keys refused: {exc}") from None
     except RunFailed as exc:

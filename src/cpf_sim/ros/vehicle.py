@@ -1,18 +1,29 @@
-"""The vehicle process: cpf_vehicle's `VehicleNode`, given the run's scenario and joined to it.
+"""The vehicle process: one or several of cpf_vehicle's `VehicleNode`s, given the run's
+scenario and joined to it.
 
     python -m cpf_sim.ros.vehicle --ros-args -r __ns:=/auv1 -p vehicle:=auv1 \
         -p scenario_file:=run/scenario.yaml -p keys_file:=KEYS [-p base_dir:=scenarios] \
         [-p recorder:=true]
+    python -m cpf_sim.ros.vehicle auv1 auv2 auv3 --ros-args -p scenario_file:=... ...
+
+The second form composes several vehicles in one process (`--vehicles-per-process`): each is
+its own node, in its own namespace `/<name>` with its own `vehicle` parameter (a per-node
+override; the process-wide `-p` parameters are the run's, common to all), on one loop. Only
+the process is shared: its topics, readiness announcement and mathematics are each vehicle's
+own, so the run is the same whatever the grouping.
 """
 from __future__ import annotations
 
 import sys
+from functools import lru_cache
 
 import numpy as np
+from rclpy.parameter import Parameter
+from rclpy.utilities import remove_ros_args
 
 from cpf_coordination.config import ConfigError
 from cpf_sim.keys import read_keys
-from cpf_sim.scenario import load_run_scenario
+from cpf_sim.scenario import Scenario, load_run_scenario
 from cpf_vehicle.ros.vehicle_node import VehicleNode, VehicleSetup
 
 from .participant import ReadinessGate, Requirement, RunEnd
@@ -21,10 +32,19 @@ from .runtime import Process, run_process
 PATH_SAMPLES = 400          # points of the desired path published for viewers
 
 
+@lru_cache(maxsize=4)
+def _run_scenario(scenario_file: str, base_dir: str) -> Scenario:
+    """The scenario, loaded once per process however many vehicles it hosts (validating a
+    large fleet's scenario is most of a vehicle's set-up). Each vehicle still gets runtime
+    objects of its own (`Scenario.runtime` builds them fresh), as in the in-process runner,
+    which builds every vehicle from one Scenario too."""
+    return load_run_scenario(scenario_file, base_dir)
+
+
 def load_setup(scenario_file: str, base_dir: str, vehicle: str,
                keys_file: str) -> VehicleSetup:
     """The `VehicleSetup` of one vehicle of the scenario file (ConfigError if it has none)."""
-    scenario = load_run_scenario(scenario_file, base_dir)
+    scenario = _run_scenario(scenario_file, base_dir)
     keys = read_keys(keys_file, scenario.names)
     if vehicle not in scenario.names:
         raise ConfigError(scenario.file, "vehicle", vehicle,
@@ -36,16 +56,34 @@ def load_setup(scenario_file: str, base_dir: str, vehicle: str,
                         last_step=scenario.n_steps - 1, keys=keys, desired_path=points)
 
 
-def make_vehicle() -> Process:
-    node = VehicleNode(load_setup)
+def _vehicle_node(name: str | None) -> VehicleNode:
+    """A vehicle node with its readiness gate: `name` None takes the vehicle and namespace
+    from the process's own arguments (`-p vehicle:=`, `-r __ns:=`)."""
+    kwargs = {} if name is None else {
+        "namespace": f"/{name}", "parameter_overrides": [Parameter("vehicle", value=name)]}
+    node = VehicleNode(load_setup, **kwargs)
     ReadinessGate(node, node.vehicle, [Requirement(*r) for r in node.needed],
                   run_key=node.run_key, ack_readers=node.readers,
                   started=lambda: node.done >= 0 or node.pending is not None)
-    return Process([node], RunEnd(node, node.run_key).exit_status)
+    return node
+
+
+def vehicle_names(argv: list[str]) -> list[str]:
+    """The vehicles named before `--ros-args` (none: the single-vehicle form)."""
+    return remove_ros_args(argv)[1:]
+
+
+def make_vehicles(names: list[str]) -> Process:
+    nodes = [_vehicle_node(name) for name in names] if names else [_vehicle_node(None)]
+    # one RunEnd per process: every node ends on the same latched RunControl
+    return Process(nodes, RunEnd(nodes[0], nodes[0].run_key).exit_status)
 
 
 def main(argv=None) -> int:
-    return run_process(make_vehicle, label="vehicle", argv=argv, refused=(ConfigError,))
+    argv = list(sys.argv if argv is None else argv)
+    names = vehicle_names(argv)
+    return run_process(lambda: make_vehicles(names), label="vehicle", argv=argv,
+                       refused=(ConfigError,))
 
 
 if __name__ == "__main__":

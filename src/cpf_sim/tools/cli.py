@@ -1,5 +1,5 @@
 """The `cpf` command: `cpf topic list|echo|hz|bw|info`, `cpf node list`, `cpf bag info|play|plot`,
-`cpf keys create`.
+`cpf keys create`, `cpf scenario fleet`.
 
 Each command is a package whose `VERBS` are classes (`add_arguments(parser)`, `main(args)`);
 `main` returns 0 / None on success or an error message, which is printed to stderr as one
@@ -26,6 +26,7 @@ COMMANDS = {
     "node": ("Various node related sub-commands", "cpf_sim.tools.node"),
     "bag": ("Various rosbag related sub-commands (cpf recordings)", "cpf_sim.tools.bag"),
     "keys": ("Key files for authenticated runs (run_scenario.sh --keys)", "cpf_sim.tools.keys"),
+    "scenario": ("Scenario files: fleets of many vehicles", "cpf_sim.tools.scenario"),
 }
 
 

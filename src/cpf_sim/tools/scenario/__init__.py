@@ -1,0 +1,8 @@
+"""`cpf scenario fleet`: scenario files for fleets of many vehicles (cpf_sim.fleet)."""
+from __future__ import annotations
+
+from .fleet import FleetVerb
+
+__all__ = ["VERBS"]
+
+VERBS = [FleetVerb]
