@@ -24,6 +24,7 @@ from cpf_msgs_py.schema import (  # noqa: E402
     ros2msg_schema,
     type_description_hash,
 )
+from cpf_msgs_py.status_cdr import status_from_cdr  # noqa: E402
 from cpf_msgs_py.yaml_dump import (  # noqa: E402
     MessageTypeError,
     get_message_class,
@@ -237,6 +238,41 @@ def test_status_head_reads_the_head_in_place():
         convert.status_head(b"\x00\x00" + bytes(200))          # big-endian: not ours
     with pytest.raises(ValueError):
         convert.status_head(b"\x00\x01" + bytes(10))
+
+
+def test_status_read_from_cdr_equals_the_generated_class_on_every_shape():
+    """The analysis' reader (cpf_msgs_py.status_cdr) against rclpy's own deserialization:
+    strings and sequences of every length from 0 (every alignment of what follows), each
+    sequence its own length, non-finite and signed-zero values, bit for bit."""
+    rng = np.random.default_rng(11)
+    specials = [math.nan, math.inf, -math.inf, -0.0, 5e-324, 1e308]
+    for case in range(40):
+        lengths = rng.integers(0, 6, size=6) if case else np.zeros(6, dtype=int)
+        s = make_status(step=int(rng.integers(0, 2**40)))
+        fields = {**s.__dict__,
+                  "gamma": float(rng.choice(specials)) if case % 3 == 0 else rng.normal(),
+                  "neighbours": tuple(int(j) for j in rng.integers(-2**31, 2**31,
+                                                                   lengths[0])),
+                  "estimates": tuple(rng.normal(size=lengths[1]).tolist()),
+                  "estimate_sequences": tuple(int(q) for q in rng.integers(0, 2**63,
+                                                                           lengths[2])),
+                  "link_bounds": tuple(rng.choice(specials, lengths[3]).tolist()),
+                  "link_sequences": tuple(int(q) for q in rng.integers(0, 2**63, lengths[4])),
+                  "link_assumptions": tuple(int(a) for a in rng.integers(0, 3, lengths[5])),
+                  "saturated": bool(case % 2), "estimate_assumption": case % 3}
+        m = convert.status_to_msg(VehicleStatus(**fields), "auv" + "x" * (case % 7),
+                                  frame_id="w" * (case % 5))
+        data = serialize_message(m)
+        name, read = status_from_cdr(data, DT)
+        assert name == m.name
+        expected = VehicleStatus(**convert.status_fields(deserialize_message(
+            data, VehicleStatusMsg), dt=DT))
+        assert_status_equal(expected, VehicleStatus(**read))
+        assert [type(x) for x in read["neighbours"]] == [int] * lengths[0]
+    with pytest.raises(ValueError):
+        status_from_cdr(b"\x00\x00" + bytes(300), DT)          # big-endian: not ours
+    with pytest.raises(struct.error):
+        status_from_cdr(data[:-20], DT)                         # cut short
 
 
 # --- the message definitions --------------------------------------------------------------------

@@ -12,7 +12,11 @@ import yaml
 
 from cpf_coordination.config import ConfigError
 
-__all__ = ["load_yaml", "apply_override"]
+__all__ = ["load_yaml", "apply_override", "SAFE_LOADER"]
+
+#: libyaml's parser under PyYAML's safe constructor: the same values, parsed ~10x faster (a
+#: 64-vehicle scenario or a recording's metadata.yaml took ~1 s with the pure-Python parser)
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 MAX_BYTES = 4 << 20          # a scenario file is a few kilobytes
@@ -35,7 +39,7 @@ def load_yaml(path: Path, what: str = "scenario") -> dict:
     except UnicodeDecodeError:
         raise ConfigError(file, "", "<binary>", f"a {what} file in UTF-8 text") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=SAFE_LOADER)
     except yaml.YAMLError as exc:
         raise ConfigError(file, "", "<unparsable>", f"valid YAML ({_yaml_problem(exc)})") from None
     if not isinstance(data, dict):       # never quote the file: say what it holds

@@ -7,11 +7,13 @@ Prestero 2001). `AuvParams` stores magnitudes. Derivation: docs/maths.md ยง(22)โ
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import yaml
@@ -351,6 +353,16 @@ def resolve_vehicle(name_or_path: str | Path, base_dir: str | Path | None = None
     return p if p.is_file() else None
 
 
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)   # libyaml: ~10x faster
+
+
+@functools.lru_cache(maxsize=16)
+def _parsed_file(path: str, mtime_ns: int) -> Any:
+    """A parameter file's YAML, parsed once per process and version of the file (a fleet's
+    scenario names one file for every vehicle); callers take a copy."""
+    return yaml.load(Path(path).read_text(), Loader=_SAFE_LOADER)
+
+
 def load_vehicle(name_or_path: str | Path, base_dir: str | Path | None = None) -> AuvParams:
     """Load a vehicle: a built-in name (``sirene``, ``remus100``) or a parameter-file path.
 
@@ -363,7 +375,7 @@ def load_vehicle(name_or_path: str | Path, base_dir: str | Path | None = None) -
                           "a built-in vehicle (" + ", ".join(builtin_vehicles())
                           + ") or the path of an existing parameter file")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = copy.deepcopy(_parsed_file(str(path), path.stat().st_mtime_ns))
     except yaml.YAMLError as exc:
         raise ConfigError(str(path), "", "<unparsable>", f"valid YAML ({exc})") from None
     return params_from_config(Section(data, "", str(path)))

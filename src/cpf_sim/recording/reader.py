@@ -22,6 +22,8 @@ from mcap.reader import SeekingReader
 from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
+from cpf_sim.scenario_input import SAFE_LOADER
+
 from . import METADATA_FILE, NotARecording
 
 __all__ = ["Bag", "McapFile", "open_bag", "iter_messages", "decode", "format_duration",
@@ -252,7 +254,7 @@ class Bag:
 def _read_metadata(directory: Path) -> dict:
     path = directory / METADATA_FILE
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = yaml.load(path.read_text(), Loader=SAFE_LOADER)
         info = doc["rosbag2_bagfile_information"]
         if not isinstance(info, dict):
             raise TypeError("rosbag2_bagfile_information is not a mapping")

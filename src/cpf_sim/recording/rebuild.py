@@ -10,22 +10,24 @@ produce identical summary.json.
 """
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
 from cpf_msgs.msg import CoordinationPacket, FrameLog, RelayStats, RunControl
 from cpf_msgs.msg import Scenario as ScenarioMsg
-from cpf_msgs.msg import VehicleStatus as VehicleStatusMsg
 from rclpy.serialization import deserialize_message
 
 from cpf_coordination.auth import REJECTION_REASONS
 from cpf_msgs_py import topics
 from cpf_msgs_py.acceptance import PacketAcceptance
-from cpf_msgs_py.convert import frame_records, status_fields
+from cpf_msgs_py.convert import frame_records
+from cpf_msgs_py.status_cdr import status_from_cdr
 from cpf_sim.rundir import write_run_folder
 from cpf_sim.runner import rejections
 from cpf_sim.scenario import Scenario, scenario_from_dict
+from cpf_sim.scenario_input import SAFE_LOADER
 from cpf_sim.series import RunSeries, SeriesBuilder
 from cpf_vehicle.status import VehicleStatus
 
@@ -53,7 +55,7 @@ def _scenario(bag: Bag, base_dir: Path | str | None) -> Scenario:
         raise IncompleteRecording(f"{bag.path}: the recording holds no {topics.SCENARIO} "
                                   f"message, so the run cannot be rebuilt from it"
                                   f"{_truncation(bag)}")
-    data = yaml.safe_load(deserialize_message(first[3], ScenarioMsg).yaml)
+    data = yaml.load(deserialize_message(first[3], ScenarioMsg).yaml, Loader=SAFE_LOADER)
     if not isinstance(data, dict):
         raise RecordingError(f"{bag.path}: {topics.SCENARIO} does not hold a scenario mapping")
     if base_dir is None:
@@ -79,14 +81,18 @@ def _add_vehicle(builder: SeriesBuilder, bag: Bag, scenario: Scenario, i: int,
     name, n_steps = scenario.names[i], scenario.n_steps
     status_topic = topics.status_topic(name)
     for _t, data in by_topic[status_topic]:
-        msg = deserialize_message(data, VehicleStatusMsg)
-        if msg.vehicle != i or (msg.name and msg.name != name):
+        try:        # read in place: the generated class was most of the analysis' time
+            sender, fields = status_from_cdr(data, scenario.dt)
+        except (ValueError, struct.error) as exc:
+            raise RecordingError(f"{bag.path}: {status_topic} carries a message that is not "
+                                 f"a VehicleStatus ({exc})") from None
+        if fields["vehicle"] != i or (sender and sender != name):
             raise RecordingError(f"{bag.path}: {status_topic} carries a status of vehicle "
-                                 f"{msg.vehicle} ({msg.name!r}); expected {i} ({name!r})")
-        if not 0 <= msg.step < n_steps:
-            raise RecordingError(f"{bag.path}: {status_topic} at step {msg.step}, outside "
-                                 f"the run's steps 0..{n_steps - 1}")
-        builder.add_status(VehicleStatus(**status_fields(msg, scenario.dt)))
+                                 f"{fields['vehicle']} ({sender!r}); expected {i} ({name!r})")
+        if not 0 <= fields["step"] < n_steps:
+            raise RecordingError(f"{bag.path}: {status_topic} at step {fields['step']}, "
+                                 f"outside the run's steps 0..{n_steps - 1}")
+        builder.add_status(VehicleStatus(**fields))
     for _t, data in by_topic[topics.packets_topic(name)]:
         msg = deserialize_message(data, CoordinationPacket)
         reason, packet = acceptance.refusal(name, msg)

@@ -1,0 +1,156 @@
+"""Benchmark: distributed runs of fleets of N AUVs, K vehicles per process, against the bare
+barrier with as many processes and against the in-process run.
+
+    .venv/bin/python benchmarks/bench_scale.py [--n 3 10 32 64] [--k 1 8] [--hosts local]
+                                               [--t-final S] [--graph ring] [--seed S]
+
+Each fleet is `cpf scenario fleet --n N --graph G --seed S` (cpf_sim.fleet). For every N, K
+and hosts it prints one markdown row:
+- ms/step, RTF: the clock's stepping wall time (as summary.json's wall_s);
+- start-up s: from the launch to the clock's Step 0 (every node ready);
+- end s: from the last step to the launcher's return (nodes drained, recording closed);
+  analysis s: reading the recording and writing the run folder (summary, series, figures);
+- RSS MiB: the largest sum over the run's node processes of their resident memory;
+- vs barrier: ms/step over the bare barrier's (the clock and one do-nothing participant per
+  vehicle process plus the relay, bench_distributed.bare_barrier); vs in-process likewise.
+This is a benchmark, not a test: it asserts nothing.
+"""
+from __future__ import annotations
+
+import argparse
+import inspect
+import math
+import os
+import platform
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import yaml
+
+from bench_distributed import bare_barrier
+from cpf_sim.distributed import run_distributed
+from cpf_sim.fleet import fleet_scenario
+from cpf_sim.recording.rebuild import analyze_recording
+from cpf_sim.runner import run_inprocess
+from cpf_sim.scenario import load_scenario
+
+COLUMNS = ("N", "K", "hosts", "processes", "ms/step", "RTF", "vs barrier", "vs in-process",
+           "start-up s", "end s", "analysis s", "RSS MiB")
+
+
+class RssSampler:
+    """The largest total resident memory of the processes whose command line names `marker`
+    (every node of a run names its run folder), sampled every `period` s in a thread."""
+
+    def __init__(self, marker: str, period: float = 0.5):
+        self.marker, self.period, self.peak = marker.encode(), period, 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+
+    def _run(self):
+        while not self._stop.wait(self.period):
+            self.peak = max(self.peak, self.total())
+
+    def total(self) -> int:
+        total = 0
+        for pid in filter(str.isdigit, os.listdir("/proc")):
+            try:
+                if self.marker not in Path(f"/proc/{pid}/cmdline").read_bytes():
+                    continue
+                for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+                    if line.startswith("VmRSS:"):
+                        total += int(line.split()[1]) * 1024
+            except OSError:            # gone meanwhile
+                pass
+        return total
+
+
+def distributed(scenario, workdir: Path, k: int, hosts: str) -> dict:
+    """One recorded distributed run, as run_scenario.sh makes it, timed by phase."""
+    out = workdir / f"run-k{k}-{hosts}"
+    out.mkdir()
+    (out / "scenario.yaml").write_text(yaml.safe_dump(scenario.data, sort_keys=False))
+    marks = {}
+
+    def progress(step, wall, *_):
+        marks.setdefault("first", time.perf_counter())
+        marks["last"], marks["wall"] = time.perf_counter(), wall
+
+    extra = {"hosts": hosts} if hosts != "local" else {}
+    launched = time.perf_counter()
+    with RssSampler(str(out)) as rss:
+        recording = run_distributed(scenario, out, progress, vehicles_per_process=k,
+                                    log=open(os.devnull, "w"), **extra)
+    returned = time.perf_counter()
+    analyze_recording(recording, out)
+    written = time.perf_counter()
+    return {"wall": marks["wall"], "startup": marks["first"] - launched,
+            "end": returned - marks["last"], "analysis": written - returned,
+            "rss": rss.peak}
+
+
+def row(n, k, hosts, procs, run, barrier, inproc, steps, t_final) -> list[str]:
+    ms = run["wall"] / steps * 1e3
+    return [str(n), str(k), hosts, str(procs), f"{ms:.2f}", f"{t_final / run['wall']:.1f}",
+            f"{ms / (barrier / steps * 1e3):.1f}×", f"{ms / (inproc / steps * 1e3):.1f}×",
+            f"{run['startup']:.1f}", f"{run['end']:.1f}", f"{run['analysis']:.1f}",
+            f"{run['rss'] / 2**20:.0f}"]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, nargs="+", default=[3, 10, 32, 64])
+    ap.add_argument("--k", type=int, nargs="+", default=[1, 8])
+    ap.add_argument("--hosts", nargs="+", default=["local"], choices=("local", "netns"))
+    ap.add_argument("--t-final", type=float, default=20.0)
+    ap.add_argument("--graph", default="ring")
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args()
+    hosts = [h for h in args.hosts
+             if h == "local" or "hosts" in inspect.signature(run_distributed).parameters]
+    if hosts != args.hosts:
+        print("netns hosts: this build's launcher has no `hosts` option; rows left out",
+              file=sys.stderr)
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+          f"{platform.python_version()}; load average before: {os.getloadavg()[0]:.2f}; "
+          f"fleets: {args.graph} graph, seed {args.seed}, t_final {args.t_final:g} s")
+    print("| " + " | ".join(COLUMNS) + " |\n|" + "---|" * len(COLUMNS), flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in args.n:
+            work = Path(tmp) / f"n{n}"
+            work.mkdir()
+            file = work / "fleet.yaml"
+            file.write_text(yaml.safe_dump(fleet_scenario(n, args.graph, args.seed),
+                                           sort_keys=False))
+            scenario = load_scenario(file, t_final=args.t_final)
+            _, inproc = run_inprocess(scenario)
+            barriers = {}
+            for k in args.k:
+                procs = math.ceil(n / k)
+                if procs not in barriers:          # vehicle processes + the relay
+                    barriers[procs] = bare_barrier(
+                        scenario, [f"participant{i}" for i in range(procs + 1)], work)
+                for h in hosts:
+                    run = distributed(scenario, work, k, h)
+                    print("| " + " | ".join(row(n, k, h, procs, run, barriers[procs], inproc,
+                                                scenario.n_steps, scenario.t_final)) + " |",
+                          flush=True)
+            print(f"  N = {n}: in-process {inproc / scenario.n_steps * 1e3:.2f} ms/step; "
+                  "bare barrier " + ", ".join(
+                      f"{p + 1} participants {w / scenario.n_steps * 1e3:.2f} ms/step"
+                      for p, w in barriers.items()), flush=True)
+
+
+if __name__ == "__main__":
+    main()
