@@ -7,9 +7,11 @@ barrier with as many processes and against the in-process run.
 Each fleet is `cpf scenario fleet --n N --graph G --seed S` (cpf_sim.fleet). For every N, K
 and hosts it prints one markdown row:
 - ms/step, RTF: the clock's stepping wall time (as summary.json's wall_s);
-- start-up s: from the launch to the clock's Step 0 (every node ready);
+- start-up s: from the command's `main` (in a fresh interpreter, its module imported) to the
+  clock's Step 0 (every node ready);
 - end s: from the last step to the launcher's return (nodes drained, recording closed);
   analysis s: reading the recording and writing the run folder (summary, series, figures);
+  end + analysis is the time from the last step to the run folder;
 - RSS MiB: the largest sum over the run's node processes of their resident memory;
 - vs barrier: ms/step over the bare barrier's (the clock and one do-nothing participant per
   vehicle process plus the relay, bench_distributed.bare_barrier); vs in-process likewise.
@@ -18,10 +20,11 @@ This is a benchmark, not a test: it asserts nothing.
 from __future__ import annotations
 
 import argparse
-import inspect
+import json
 import math
 import os
 import platform
+import subprocess
 import sys
 import tempfile
 import threading
@@ -29,13 +32,6 @@ import time
 from pathlib import Path
 
 import yaml
-
-from bench_distributed import bare_barrier
-from cpf_sim.distributed import run_distributed
-from cpf_sim.fleet import fleet_scenario
-from cpf_sim.recording.rebuild import analyze_recording
-from cpf_sim.runner import run_inprocess
-from cpf_sim.scenario import load_scenario
 
 COLUMNS = ("N", "K", "hosts", "processes", "ms/step", "RTF", "vs barrier", "vs in-process",
            "start-up s", "end s", "analysis s", "RSS MiB")
@@ -65,8 +61,11 @@ class RssSampler:
     def total(self) -> int:
         total = 0
         for pid in filter(str.isdigit, os.listdir("/proc")):
+            if int(pid) == os.getpid():
+                continue
             try:
-                if self.marker not in Path(f"/proc/{pid}/cmdline").read_bytes():
+                cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+                if self.marker not in cmdline or b"--one" in cmdline:    # not the runner
                     continue
                 for line in Path(f"/proc/{pid}/status").read_text().splitlines():
                     if line.startswith("VmRSS:"):
@@ -76,28 +75,48 @@ class RssSampler:
         return total
 
 
-def distributed(scenario, workdir: Path, k: int, hosts: str) -> dict:
-    """One recorded distributed run, as run_scenario.sh makes it, timed by phase."""
-    out = workdir / f"run-k{k}-{hosts}"
-    out.mkdir()
-    (out / "scenario.yaml").write_text(yaml.safe_dump(scenario.data, sort_keys=False))
-    marks = {}
+def one_run(argv: list[str]) -> dict:
+    """In a fresh interpreter (as `run_scenario.sh` is): the command's own `main`, timed by
+    phase through its progress line and its analysis call."""
+    import cpf_sim.recording.rebuild as rebuild  # what the distributed mode imports first
+    import cpf_sim.run as command
 
-    def progress(step, wall, *_):
+    marks = {}
+    show, analyze = command.ProgressLine.__call__, rebuild.analyze_recording
+
+    def progress(self, step, wall, *rest):
         marks.setdefault("first", time.perf_counter())
         marks["last"], marks["wall"] = time.perf_counter(), wall
+        return show(self, step, wall, *rest)
 
-    extra = {"hosts": hosts} if hosts != "local" else {}
+    def analysis(*args, **kwargs):
+        marks["returned"] = time.perf_counter()
+        summary = analyze(*args, **kwargs)
+        marks["written"] = time.perf_counter()
+        return summary
+
+    command.ProgressLine.__call__, rebuild.analyze_recording = progress, analysis
     launched = time.perf_counter()
-    with RssSampler(str(out)) as rss:
-        recording = run_distributed(scenario, out, progress, vehicles_per_process=k,
-                                    log=open(os.devnull, "w"), **extra)
-    returned = time.perf_counter()
-    analyze_recording(recording, out)
-    written = time.perf_counter()
+    if command.main(argv) != 0:
+        raise SystemExit("the run failed")
     return {"wall": marks["wall"], "startup": marks["first"] - launched,
-            "end": returned - marks["last"], "analysis": written - returned,
-            "rss": rss.peak}
+            "end": marks["returned"] - marks["last"],
+            "analysis": marks["written"] - marks["returned"]}
+
+
+def distributed(file: Path, t_final: float, workdir: Path, k: int, hosts: str) -> dict | None:
+    """One recorded distributed run of the real command, in a subprocess; None if it failed
+    (its error is printed)."""
+    out = workdir / f"run-k{k}-{hosts}"
+    argv = [str(file), "--t-final", str(t_final), "--vehicles-per-process", str(k),
+            "--out", str(out)] + (["--hosts", hosts] if hosts != "local" else [])
+    with RssSampler(str(out)) as rss:
+        r = subprocess.run([sys.executable, __file__, "--one", json.dumps(argv)],
+                           capture_output=True, text=True)
+    if r.returncode != 0:
+        print(f"  N-run {argv} failed: {r.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
+        return None
+    return {**json.loads(r.stdout.strip().splitlines()[-1]), "rss": rss.peak}
 
 
 def row(n, k, hosts, procs, run, barrier, inproc, steps, t_final) -> list[str]:
@@ -109,6 +128,9 @@ def row(n, k, hosts, procs, run, barrier, inproc, steps, t_final) -> list[str]:
 
 
 def main():
+    if len(sys.argv) == 3 and sys.argv[1] == "--one":
+        print(json.dumps(one_run(json.loads(sys.argv[2]))))
+        return
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, nargs="+", default=[3, 10, 32, 64])
     ap.add_argument("--k", type=int, nargs="+", default=[1, 8])
@@ -117,11 +139,11 @@ def main():
     ap.add_argument("--graph", default="ring")
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args()
-    hosts = [h for h in args.hosts
-             if h == "local" or "hosts" in inspect.signature(run_distributed).parameters]
-    if hosts != args.hosts:
-        print("netns hosts: this build's launcher has no `hosts` option; rows left out",
-              file=sys.stderr)
+    from bench_distributed import bare_barrier
+    from cpf_sim.fleet import fleet_scenario
+    from cpf_sim.runner import run_inprocess
+    from cpf_sim.scenario import load_scenario
+
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}; load average before: {os.getloadavg()[0]:.2f}; "
           f"fleets: {args.graph} graph, seed {args.seed}, t_final {args.t_final:g} s")
@@ -141,11 +163,12 @@ def main():
                 if procs not in barriers:          # vehicle processes + the relay
                     barriers[procs] = bare_barrier(
                         scenario, [f"participant{i}" for i in range(procs + 1)], work)
-                for h in hosts:
-                    run = distributed(scenario, work, k, h)
-                    print("| " + " | ".join(row(n, k, h, procs, run, barriers[procs], inproc,
-                                                scenario.n_steps, scenario.t_final)) + " |",
-                          flush=True)
+                for h in args.hosts:
+                    run = distributed(file, args.t_final, work, k, h)
+                    if run is not None:
+                        print("| " + " | ".join(row(n, k, h, procs, run, barriers[procs],
+                                                    inproc, scenario.n_steps,
+                                                    scenario.t_final)) + " |", flush=True)
             print(f"  N = {n}: in-process {inproc / scenario.n_steps * 1e3:.2f} ms/step; "
                   "bare barrier " + ", ".join(
                       f"{p + 1} participants {w / scenario.n_steps * 1e3:.2f} ms/step"

@@ -206,7 +206,8 @@ def run_distributed_mode(args, scenario: Scenario, out: Path, stage: dict) -> di
     from cpf_sim.recording import RecordingError
     from cpf_sim.recording.rebuild import analyze_recording
     try:
-        recording = run_distributed(scenario, out, ProgressLine(scenario), mode=args.clock,
+        recording = run_distributed(scenario, out, _prefetching_figures(ProgressLine(scenario)),
+                                    mode=args.clock,
                                     rate=args.rate, stop_on_divergence=args.stop_on_divergence,
                                     keys_file=args.keys,
                                     vehicles_per_process=args.vehicles_per_process)
@@ -225,6 +226,24 @@ def run_distributed_mode(args, scenario: Scenario, out: Path, stage: dict) -> di
     print(f"[cpf] every node stopped; writing the run folder from {recording}", file=sys.stderr,
           flush=True)
     return analyze_recording(recording, out)
+
+
+def _prefetching_figures(progress):
+    """`progress`, which at the first step starts importing the figure code (matplotlib,
+    ~0.5 s) in a thread: the launcher idles while the nodes step, and the run folder is then
+    written that much sooner after the last step. Not before: start-up is the nodes'."""
+    import importlib
+    import threading
+
+    started = []
+
+    def on_progress(*args):
+        if not started:
+            started.append(threading.Thread(target=importlib.import_module,
+                                            args=("cpf_sim.plots",), daemon=True))
+            started[0].start()
+        progress(*args)
+    return on_progress
 
 
 def interrupted(stage: dict) -> str:
