@@ -102,3 +102,4 @@ def test_an_existing_file_is_never_overwritten(tmp_path):
     r = subprocess.run([*CLI, "--n", "3", "--graph", "line", "--out", str(out)],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "exists" in r.stderr and out.read_text() == "mine\n"
+
