@@ -114,7 +114,8 @@ def distributed(file: Path, t_final: float, workdir: Path, k: int, hosts: str) -
         r = subprocess.run([sys.executable, __file__, "--one", json.dumps(argv)],
                            capture_output=True, text=True)
     if r.returncode != 0:
-        print(f"  N-run {argv} failed: {r.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
+        why = [line for line in r.stderr.splitlines() if "failed" in line or "refused" in line]
+        print(f"  the run {' '.join(argv)} failed: {' '.join(why[-2:])}", flush=True)
         return None
     return {**json.loads(r.stdout.strip().splitlines()[-1]), "rss": rss.peak}
 
