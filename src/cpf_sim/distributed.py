@@ -18,7 +18,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .dds_profile import dds_profile
 from .domain import allocate_domain
 from .keys import RunKeys
 from .scenario import Scenario
@@ -162,8 +161,8 @@ def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str =
     scenario's order (the results are the same for every K)."""
     log_dir = out / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
-    with RunKeys(scenario.names, keys_file) as keys, allocate_domain() as lease, \
-            dds_profile(lease.env()) as env:          # the nodes end at once: dds_profile
+    with RunKeys(scenario.names, keys_file) as keys, allocate_domain() as lease:
+        env = lease.env()
         env["PYTHONUNBUFFERED"] = "1"
         print(f"[cpf] ROS_DOMAIN_ID={lease.domain_id} (attach with: scripts/cpf topic list "
               f"--domain-id {lease.domain_id})", file=log, flush=True)
