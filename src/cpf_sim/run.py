@@ -3,7 +3,7 @@
     run_scenario.sh [SCENARIO.yaml] [--mode inprocess|distributed] [--out DIR] [--seed N]
                     [--t-final S] [--set key=value]... [--keys FILE]
                     [--hosts local|netns] [--remote VEHICLE[,VEHICLE]]... [--domain-id N]
-                    [--join-timeout S]
+                    [--join-timeout S] [--vehicles-per-process K]
 
 Everything is checked before anything starts; bad input is refused with one line (exit 2).
 Ctrl-C or SIGTERM at any moment ends the run with one line (exit 130); a divergence with
@@ -32,7 +32,7 @@ from pathlib import Path  # noqa: E402
 import yaml  # noqa: E402
 
 from cpf_coordination.config import ConfigError  # noqa: E402
-from cpf_sim.argtypes import positive_float  # noqa: E402
+from cpf_sim.argtypes import positive_float, positive_int  # noqa: E402
 from cpf_sim.domain import MAX_DOMAIN, DomainHeld, allocate_domain  # noqa: E402
 from cpf_sim.hosts import HostsError, netns_unavailable  # noqa: E402
 from cpf_sim.rundir import write_run_folder  # noqa: E402
@@ -62,6 +62,10 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="override a scenario value by its dotted path (repeatable)")
     p.add_argument("--stop-on-divergence", action="store_true",
                    help="end the run at the first divergent step (exit status 3)")
+    p.add_argument("--vehicles-per-process", type=positive_int, default=1, metavar="K",
+                   dest="vehicles_per_process",
+                   help="distributed mode: host the vehicles K to a process, each its own node "
+                        "(default 1; the results are the same for every K)")
     p.add_argument("--keys", type=Path, metavar="FILE",
                    help="distributed mode: pre-provisioned keys (cpf keys create) instead of a "
                         "fresh set for this run")
@@ -254,11 +258,13 @@ def run_distributed_mode(args, scenario: Scenario, out: Path, stage: dict) -> di
     from cpf_sim.recording import RecordingError
     from cpf_sim.recording.rebuild import analyze_recording
     try:
-        recording = run_distributed(scenario, out, ProgressLine(scenario), mode=args.clock,
+        recording = run_distributed(scenario, out, _prefetching_figures(ProgressLine(scenario)),
+                                    mode=args.clock,
                                     rate=args.rate, stop_on_divergence=args.stop_on_divergence,
                                     keys_file=args.keys, hosts=args.hosts,
                                     remote=args.remote, domain_id=args.domain_id,
-                                    join_timeout=args.join_timeout)
+                                    join_timeout=args.join_timeout,
+                                    vehicles_per_process=args.vehicles_per_process)
     except ConfigError as exc:
         raise Refused(f"keys refused: {exc}") from None
     except DomainHeld as exc:
@@ -280,6 +286,24 @@ def run_distributed_mode(args, scenario: Scenario, out: Path, stage: dict) -> di
     print(f"[cpf] every node stopped; writing the run folder from {recording}", file=sys.stderr,
           flush=True)
     return analyze_recording(recording, out)
+
+
+def _prefetching_figures(progress):
+    """`progress`, which at the first step starts importing the figure code (matplotlib,
+    ~0.5 s) in a thread: the launcher idles while the nodes step, and the run folder is then
+    written that much sooner after the last step. Not before: start-up is the nodes'."""
+    import importlib
+    import threading
+
+    started = []
+
+    def on_progress(*args):
+        if not started:
+            started.append(threading.Thread(target=importlib.import_module,
+                                            args=("cpf_sim.plots",), daemon=True))
+            started[0].start()
+        progress(*args)
+    return on_progress
 
 
 def interrupted(stage: dict) -> str:
