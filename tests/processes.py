@@ -2,6 +2,8 @@
 import os
 import signal
 import subprocess
+import sys
+import time
 
 
 def stop(procs, sig: int = signal.SIGINT, grace: float = 5.0) -> None:
@@ -31,3 +33,30 @@ def sweep(marker: str) -> None:
                 os.kill(int(pid), signal.SIGKILL)
             except ProcessLookupError:
                 pass
+
+
+def kill_node_of_a_run(args: list[str], pattern: str, run_dir, cwd, settle: float):
+    """Start `python -m cpf_sim.run ARGS`; once its recording exists and a process matching
+    `pattern` (pgrep -f) has run `settle` s more, SIGKILL that process; returns the run's
+    exit status and stderr. The run is interrupted if it is still going at the end."""
+    proc = subprocess.Popen([sys.executable, "-m", "cpf_sim.run", *args],
+                            stderr=subprocess.PIPE, text=True, cwd=cwd, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        victim = None
+        while time.monotonic() < deadline and victim is None:
+            pids = subprocess.run(["pgrep", "-f", pattern],
+                                  capture_output=True, text=True).stdout.split()
+            if pids and (run_dir / "recording").exists():
+                time.sleep(settle)
+                victim = int(pids[0])
+            time.sleep(0.2)
+        assert victim is not None, "the run did not start"
+        os.kill(victim, signal.SIGKILL)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            proc.wait(timeout=30)
+    return proc.returncode, err
+

@@ -17,6 +17,7 @@ from cpf_sim.channel import FRAMES_COLUMNS, echo_margins
 from cpf_sim.rundir import write_run_folder
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import SCENARIO_DIR, load_scenario
+from link_checks import check_idle_links
 
 ACOUSTIC = SCENARIO_DIR / "paper_auv3_acoustic.yaml"
 RANDOM_ACCESS = ["links.acoustic.tdma=null", "links.acoustic.backoff=0.3",
@@ -159,12 +160,7 @@ def test_idle_links_are_synchronized_over_the_lossy_channel():
     idle = [0]
 
     def observer(k, runtimes, sent):
-        for rt in runtimes:
-            for l in rt.logic.link_ids:
-                if rt.logic.in_flight(l) is None:
-                    assert rt.logic.internal_estimate(l) == \
-                        runtimes[l].logic.held_estimate(rt.index), (k, rt.index, l)
-                    idle[0] += 1
+        idle[0] += check_idle_links(k, runtimes)
     series, _ = run_inprocess(sc, observer=observer)
     assert idle[0] > 10000 and series.lost > 5
     again, _ = run_inprocess(scenario(RANDOM_ACCESS, t_final=300.0))

@@ -1,11 +1,8 @@
 """Several vehicles per process (`--vehicles-per-process K`): each vehicle its own node, in its
 own namespace, on one loop; the run is the in-process run, bit for bit, for every K; a dead
 process of several vehicles is named by its vehicles."""
-import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +14,7 @@ from cpf_sim.recording.reader import iter_messages
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import load_scenario
 from cpf_sim.series import RunSeries
-from processes import sweep
+from processes import kill_node_of_a_run, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.ros        # every test here spawns node processes
@@ -70,27 +67,12 @@ def test_every_grouping_reproduces_the_inprocess_run(tmp_path, fleet9, reference
 
 def test_a_dead_process_of_several_vehicles_is_named_by_them(tmp_path):
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "cpf_sim.run", "scenarios/paper_auv3.yaml",
-                             "--vehicles-per-process", "2", "--out", str(out)],
-                            stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True)
     try:
-        deadline = time.monotonic() + 120
-        victim = None
-        while time.monotonic() < deadline and victim is None:
-            pids = subprocess.run(["pgrep", "-f", f"cpf_sim.ros.vehicle auv1 auv2 .*{out}"],
-                                  capture_output=True, text=True).stdout.split()
-            if pids and (out / "recording").exists():
-                time.sleep(2.0)
-                victim = int(pids[0])
-            time.sleep(0.2)
-        assert victim is not None, "the run did not start"
-        os.kill(victim, signal.SIGKILL)
-        _, err = proc.communicate(timeout=120)
+        code, err = kill_node_of_a_run(
+            ["scenarios/paper_auv3.yaml", "--vehicles-per-process", "2", "--out", str(out)],
+            f"cpf_sim.ros.vehicle auv1 auv2 .*{out}", out, ROOT, settle=2.0)
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGINT)
-            proc.wait(timeout=30)
         sweep(str(out))
-    assert proc.returncode == 1
+    assert code == 1
     failure = err.split("run failed")[1]
     assert "the process of vehicles auv1, auv2 was killed by SIGKILL" in failure, failure

@@ -23,7 +23,7 @@ from cpf_sim.recording.reader import decode, iter_messages
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import load_scenario
 from cpf_sim.series import RunSeries
-from processes import stop, sweep
+from processes import kill_node_of_a_run, stop, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.ros        # every test here spawns node processes
@@ -132,28 +132,11 @@ def test_recording_decodes_with_two_implementations(run_dir):
 
 
 def test_killing_a_vehicle_stops_the_run_and_names_it(run_dir):
-    proc = subprocess.Popen([sys.executable, "-m", "cpf_sim.run", "scenarios/paper_auv3.yaml",
-                             "--mode", "distributed", "--out", str(run_dir)],
-                            stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True)
-    try:
-        # wait until the run is well under way, then kill auv2's process
-        deadline = time.monotonic() + 120
-        victim = None
-        while time.monotonic() < deadline and victim is None:
-            pids = subprocess.run(["pgrep", "-f", f"{run_dir}.*vehicle:=auv2"],
-                                  capture_output=True, text=True).stdout.split()
-            if pids and (run_dir / "recording").exists():
-                time.sleep(3.0)     # some hundreds of steps
-                victim = int(pids[0])
-            time.sleep(0.2)
-        assert victim is not None, "the run did not start"
-        os.kill(victim, signal.SIGKILL)
-        _, err = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGINT)
-            proc.wait(timeout=30)
-    assert proc.returncode == 1
+    # once the run is well under way (some hundreds of steps), kill auv2's process
+    code, err = kill_node_of_a_run(
+        ["scenarios/paper_auv3.yaml", "--mode", "distributed", "--out", str(run_dir)],
+        f"{run_dir}.*vehicle:=auv2", run_dir, ROOT, settle=3.0)
+    assert code == 1
     assert "auv2" in err.split("run failed")[1] and "SIGKILL" in err
     # the recording is readable and holds the run up to the kill
     info = bag_info(run_dir / "recording")

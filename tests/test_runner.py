@@ -24,6 +24,7 @@ from cpf_sim.analysis import coordination_error, summarize
 from cpf_sim.invariants import bound_violations
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import SCENARIO_DIR, load_scenario
+from link_checks import check_idle_links
 
 RING = SCENARIO_DIR / "strict_feedback_ring.yaml"
 DELAY = SCENARIO_DIR / "strict_feedback_delay.yaml"
@@ -352,12 +353,8 @@ def test_delayed_link_is_synchronized_whenever_idle():
     idle, echo_lost, timed_out = [0], [0], {}
 
     def observer(k, runtimes, sent):
+        idle[0] += check_idle_links(k, runtimes)
         for rt in runtimes:
-            for l in rt.logic.link_ids:
-                if rt.logic.in_flight(l) is None:
-                    assert rt.logic.internal_estimate(l) == \
-                        runtimes[l].logic.held_estimate(rt.index), (k, rt.index, l)
-                    idle[0] += 1
             if rt.logic.timeouts > timed_out.get(rt.index, 0):
                 # a timeout at this step: the fresh packet went out at this very step
                 fresh = [p for p in sent if p.sender == rt.index and p.kind is Kind.DATA]
