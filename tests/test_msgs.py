@@ -24,7 +24,7 @@ from cpf_msgs_py.schema import (  # noqa: E402
     ros2msg_schema,
     type_description_hash,
 )
-from cpf_msgs_py.status_cdr import status_from_cdr  # noqa: E402
+from cpf_msgs_py.status_cdr import status_from_cdr, status_head  # noqa: E402
 from cpf_msgs_py.yaml_dump import (  # noqa: E402
     MessageTypeError,
     get_message_class,
@@ -231,13 +231,13 @@ def test_status_head_reads_the_head_in_place():
         data = serialize_message(m)
         b = deserialize_message(data, VehicleStatusMsg)
         p, q, v = b.position, b.orientation, b.linear_velocity
-        assert convert.status_head(data) == (
+        assert status_head(data) == (
             b.step, b.tx, b.echoes, b.gamma, b.pf_error, (p.x, p.y, p.z),
             (q.w, q.x, q.y, q.z), (v.x, v.y, v.z), b.vehicle)
     with pytest.raises(ValueError):
-        convert.status_head(b"\x00\x00" + bytes(200))          # big-endian: not ours
+        status_head(b"\x00\x00" + bytes(200))          # big-endian: not ours
     with pytest.raises(ValueError):
-        convert.status_head(b"\x00\x01" + bytes(10))
+        status_head(b"\x00\x01" + bytes(10))
 
 
 def test_status_read_from_cdr_equals_the_generated_class_on_every_shape():

@@ -7,8 +7,7 @@ ROS message classes are imported inside the functions, so the module imports wit
 from __future__ import annotations
 
 import math
-import struct
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
@@ -16,7 +15,7 @@ from cpf_coordination.acoustic.records import FrameRecord
 from cpf_coordination.packets import Kind, Packet
 
 __all__ = ["time_msg", "time_float", "packet_to_msg", "msg_to_packet",
-           "status_to_msg", "status_fields", "status_head", "StatusHead", "frame_log_msg",
+           "status_to_msg", "status_fields", "frame_log_msg",
            "frame_records", "odometry_from_status", "path_msg"]
 
 _NS = 1_000_000_000
@@ -197,37 +196,6 @@ def status_fields(msg, dt: float | None = None) -> dict[str, Any]:
 
 
 # --- FrameLog (acoustic channel) --------------------------------------------------------------
-
-class StatusHead(NamedTuple):
-    """The fixed-size head of a serialized VehicleStatus (see `status_head`)."""
-
-    step: int
-    tx: int
-    echoes: int
-    gamma: float
-    pf_error: float
-    position: tuple[float, float, float]
-    orientation: tuple[float, float, float, float]    # w, x, y, z
-    linear_velocity: tuple[float, float, float]
-    vehicle: int
-
-
-# after the 4-byte encapsulation and the 8-byte tag: step, tx, echoes, gamma, pf_error,
-# position x y z, orientation x y z w, linear_velocity x y z, vehicle (every field aligned)
-_STATUS_HEAD = struct.Struct("<qQQdd3d4d3di")
-
-
-def status_head(data: bytes) -> StatusHead:
-    """The head of a serialized VehicleStatus (step, counters, γ, PF error, pose, velocity,
-    index), read in place without decoding the message: VehicleStatus.msg keeps these fields
-    first, of fixed size, so they sit at fixed offsets of its little-endian CDR. ValueError
-    for bytes that are not such a message."""
-    if len(data) < 12 + _STATUS_HEAD.size or data[:2] != b"\x00\x01":
-        raise ValueError("not a little-endian CDR VehicleStatus")
-    v = _STATUS_HEAD.unpack_from(data, 12)
-    return StatusHead(v[0], v[1], v[2], v[3], v[4], v[5:8], (v[11], v[8], v[9], v[10]),
-                      v[12:15], v[15])
-
 
 def frame_log_msg(step: int, dt: float, records: list[FrameRecord]):
     """The frame records decided when step `step` closed -> cpf_msgs/FrameLog."""

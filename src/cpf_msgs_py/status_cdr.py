@@ -1,6 +1,7 @@
 """A serialized cpf_msgs/VehicleStatus read straight from its little-endian CDR, without the
 generated message class: `status_from_cdr(data, dt)` -> (name, the fields of
-`cpf_vehicle.status.VehicleStatus`), equal to `status_fields(deserialize_message(...), dt)`.
+`cpf_vehicle.status.VehicleStatus`), equal to `status_fields(deserialize_message(...), dt)`;
+`status_head(data)` reads only its fixed-size head, for the relay and the recorder.
 
 Why: rebuilding a run reads every status of every step (32 vehicles x 400 steps = 12 800),
 and the generated class's constructor and field setters took ~2/3 of the run folder's
@@ -14,13 +15,12 @@ from __future__ import annotations
 
 import functools
 import struct
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["status_from_cdr"]
+__all__ = ["status_from_cdr", "status_head", "StatusHead"]
 
-_HEAD = struct.Struct("<8xqQQdd3d4d3di")       # mac .. vehicle, at offset 0 of the body
 _STAMP = struct.Struct("<iI")
 _U32 = struct.Struct("<I")
 _TAIL_DOUBLES = struct.Struct("<3d3d3d6d")     # gamma_dot .. threshold
@@ -28,12 +28,46 @@ _TAIL = struct.Struct("<QQ?")                  # rx, rx_rejected, saturated
 _U8 = struct.Struct("<B")
 
 
+class StatusHead(NamedTuple):
+    """The fixed-size head of a serialized VehicleStatus (see `status_head`)."""
+
+    step: int
+    tx: int
+    echoes: int
+    gamma: float
+    pf_error: float
+    position: tuple[float, float, float]
+    orientation: tuple[float, float, float, float]    # w, x, y, z
+    linear_velocity: tuple[float, float, float]
+    vehicle: int
+
+
+# after the 4-byte encapsulation and the 8-byte tag: step, tx, echoes, gamma, pf_error,
+# position x y z, orientation x y z w, linear_velocity x y z, vehicle (every field aligned)
+_STATUS_HEAD = struct.Struct("<qQQdd3d4d3di")
+
+
+def status_head(data: bytes) -> StatusHead:
+    """The head of a serialized VehicleStatus (step, counters, γ, PF error, pose, velocity,
+    index), read in place without decoding the message: VehicleStatus.msg keeps these fields
+    first, of fixed size, so they sit at fixed offsets of its little-endian CDR. ValueError
+    for bytes that are not such a message."""
+    _check_encoding(data, 12 + _STATUS_HEAD.size)
+    v = _STATUS_HEAD.unpack_from(data, 12)
+    return StatusHead(v[0], v[1], v[2], v[3], v[4], v[5:8], (v[11], v[8], v[9], v[10]),
+                      v[12:15], v[15])
+
+
+def _check_encoding(data: bytes, size: int) -> None:
+    if len(data) < size or data[:2] != b"\x00\x01":
+        raise ValueError("not a little-endian CDR VehicleStatus")
+
+
 class _Body:
     """A cursor over the CDR body (the bytes after the encapsulation header)."""
 
     def __init__(self, data: bytes):
-        if len(data) < 4 or data[:2] != b"\x00\x01":
-            raise ValueError("not a little-endian CDR VehicleStatus")
+        _check_encoding(data, 4)
         self.view, self.pos = memoryview(data)[4:], 0
 
     def align(self, size: int) -> None:
@@ -66,8 +100,10 @@ def _array(code: str, n: int) -> struct.Struct:
 def status_from_cdr(data: bytes, dt: float) -> tuple[str, dict[str, Any]]:
     """(name, fields) of a serialized VehicleStatus, t = step * dt; ValueError or
     struct.error for bytes that are not one."""
+    step, tx, echoes, gamma, pf_error, position, orientation, velocity, vehicle = \
+        status_head(data)
     body = _Body(data)
-    step, tx, echoes, gamma, pf_error, *h, vehicle = body.unpack(_HEAD, 8)
+    body.pos = 8 + _STATUS_HEAD.size             # the tag and the head
     body.unpack(_STAMP, 4)                       # header.stamp: t comes from the step
     body.string()                                # header.frame_id
     name = body.string()
@@ -82,8 +118,8 @@ def status_from_cdr(data: bytes, dt: float) -> tuple[str, dict[str, Any]]:
     rx, rx_rejected, saturated = body.unpack(_TAIL, 8)
     return name, dict(
         step=step, t=step * dt, vehicle=vehicle, gamma=gamma, gamma_dot=d[0], v_tilde=d[1],
-        omega_bar=d[2], position=np.array(h[0:3]), desired=np.array(d[3:6]),
-        orientation=np.array((h[6], h[3], h[4], h[5])), linear_velocity=np.array(h[7:10]),
+        omega_bar=d[2], position=np.array(position), desired=np.array(d[3:6]),
+        orientation=np.array(orientation), linear_velocity=np.array(velocity),
         angular_velocity=np.array(d[6:9]), pf_error=pf_error, tracking_error=d[9],
         lyapunov=d[10], trigger_index=d[11], estimate_error=d[12], estimate_bound=d[13],
         threshold=d[14], estimate_assumption=assumption, neighbours=neighbours,

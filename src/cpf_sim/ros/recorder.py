@@ -19,8 +19,8 @@ from rclpy.serialization import deserialize_message
 
 from cpf_coordination.config import ConfigError
 from cpf_msgs_py import topics
-from cpf_msgs_py.convert import status_head
 from cpf_msgs_py.signing import sign
+from cpf_msgs_py.status_cdr import status_head
 from cpf_msgs_py.yaml_dump import MessageTypeError, get_message_class
 from cpf_sim.keys import read_keys
 from cpf_sim.recording.qos import offered_qos_yaml

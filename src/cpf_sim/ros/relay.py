@@ -24,8 +24,9 @@ from cpf_coordination.links import kinematics
 from cpf_coordination.packets import Kind, Packet
 from cpf_msgs_py import topics
 from cpf_msgs_py.acceptance import REASONS, PacketAcceptance
-from cpf_msgs_py.convert import StatusHead, frame_log_msg, status_head, time_msg
+from cpf_msgs_py.convert import frame_log_msg, time_msg
 from cpf_msgs_py.signing import is_signed, sign
+from cpf_msgs_py.status_cdr import StatusHead, status_head
 from cpf_sim.divergence import DivergenceMonitor
 from cpf_sim.keys import read_keys
 from cpf_sim.scenario import load_run_scenario

@@ -4,7 +4,7 @@
 uint8[8] mac             # HMAC-SHA256 (run key), truncated: over the serialized fields after it
 # The head, step .. linear_velocity: fixed-size fields at fixed offsets of the serialized
 # message, so that the relay and the recorder read them without decoding it every step
-# (cpf_msgs_py.convert.status_head). Keep them first, and of fixed size.
+# (cpf_msgs_py.status_cdr.status_head). Keep them first, and of fixed size.
 int64 step                # lockstep step k
 uint64 tx                 # DATA packets sent
 uint64 echoes             # ECHO packets sent
