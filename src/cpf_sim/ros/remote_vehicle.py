@@ -22,9 +22,9 @@ from cpf_msgs_py import topics
 from cpf_msgs_py.signing import open_signed
 from cpf_vehicle.ros.vehicle_node import VehicleNode
 
-from .participant import ReadinessGate, Requirement, RunEnd
+from .participant import Requirement, RunEnd
 from .runtime import Process, run_process
-from .vehicle import load_setup
+from .vehicle import load_setup, vehicle_gate
 
 __all__ = ["RunScenarioCheck", "first_difference", "main"]
 
@@ -82,10 +82,7 @@ class RunScenarioCheck:
 def make_remote_vehicle() -> Process:
     node = VehicleNode(load_setup)
     check = RunScenarioCheck(node, node.get_parameter("scenario_file").value, node.run_key)
-    needed = [Requirement(*r) for r in node.needed]
-    needed.append(Requirement("the run's scenario", lambda: check.checked, 1))
-    ReadinessGate(node, node.vehicle, needed, run_key=node.run_key, ack_readers=node.readers,
-                  started=lambda: node.done >= 0 or node.pending is not None)
+    vehicle_gate(node, Requirement("the run's scenario", lambda: check.checked, 1))
     end = RunEnd(node, node.run_key)
     return Process([node], lambda: check.exit_status() or end.exit_status())
 

@@ -62,10 +62,16 @@ def _vehicle_node(name: str | None) -> VehicleNode:
     kwargs = {} if name is None else {
         "namespace": f"/{name}", "parameter_overrides": [Parameter("vehicle", value=name)]}
     node = VehicleNode(load_setup, **kwargs)
-    ReadinessGate(node, node.vehicle, [Requirement(*r) for r in node.needed],
-                  run_key=node.run_key, ack_readers=node.readers,
-                  started=lambda: node.done >= 0 or node.pending is not None)
+    vehicle_gate(node)
     return node
+
+
+def vehicle_gate(node: VehicleNode, *more: Requirement) -> ReadinessGate:
+    """The vehicle's readiness announcement: its node's own requirements, and `more`; it
+    stops once the vehicle has stepped or holds a step."""
+    return ReadinessGate(node, node.vehicle, [*(Requirement(*r) for r in node.needed), *more],
+                         run_key=node.run_key, ack_readers=node.readers,
+                         started=lambda: node.done >= 0 or node.pending is not None)
 
 
 def vehicle_names(argv: list[str]) -> list[str]:
