@@ -33,7 +33,7 @@ import yaml  # noqa: E402
 
 from cpf_coordination.config import ConfigError  # noqa: E402
 from cpf_sim.argtypes import positive_float, positive_int  # noqa: E402
-from cpf_sim.domain import MAX_DOMAIN, DomainHeld, allocate_domain  # noqa: E402
+from cpf_sim.domain import MAX_DOMAIN, DomainHeld, allocate_domain, domain_id_from  # noqa: E402
 from cpf_sim.hosts import HostsError, netns_unavailable  # noqa: E402
 from cpf_sim.rundir import write_run_folder  # noqa: E402
 from cpf_sim.scenario import DEFAULT_SCENARIO, Scenario, load_scenario  # noqa: E402
@@ -100,11 +100,8 @@ def check_fleet(args, scenario: Scenario) -> None:
                       "same file on every host")
     args.remote = remote
     if args.domain_id is not None:
-        try:
-            args.domain_id = int(args.domain_id)
-        except ValueError:
-            args.domain_id = -1
-        if not 0 <= args.domain_id <= MAX_DOMAIN:
+        args.domain_id = domain_id_from(args.domain_id)
+        if args.domain_id is None:
             raise Refused(f"--domain-id refused: expected an integer in 0..{MAX_DOMAIN}")
         try:                # said now, before the run folder; the launcher holds it later
             allocate_domain(args.domain_id, exact=True).release()

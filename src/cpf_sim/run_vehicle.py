@@ -23,7 +23,7 @@ from pathlib import Path
 import yaml
 
 from cpf_coordination.config import ConfigError
-from cpf_sim.domain import MAX_DOMAIN
+from cpf_sim.domain import MAX_DOMAIN, domain_id_from
 from cpf_sim.keys import read_keys
 from cpf_sim.scenario import Scenario, load_scenario
 
@@ -49,13 +49,10 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def check(args) -> tuple[Scenario, int]:
     """The scenario and the domain id, or Refused."""
-    try:
-        domain = int(args.domain_id) if args.domain_id is not None else None
-    except ValueError:
-        domain = -1
-    if domain is None:
+    if args.domain_id is None:
         raise Refused("--domain-id refused: expected the run's ROS domain, --domain-id N")
-    if not 0 <= domain <= MAX_DOMAIN:
+    domain = domain_id_from(args.domain_id)
+    if domain is None:
         raise Refused(f"--domain-id refused: expected an integer in 0..{MAX_DOMAIN}")
     try:
         scenario = load_scenario(args.scenario, args.overrides, seed=args.seed,
