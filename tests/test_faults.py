@@ -64,6 +64,7 @@ class Launch:
     def __init__(self, args: list[str], run_dir: Path):
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "cpf_sim.run", *args, "--out", str(run_dir)], cwd=ROOT,
+            env={**os.environ, "PYTHONFAULTHANDLER": "1"},
             stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, start_new_session=True,
             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         self.lines: list[str] = []
@@ -101,6 +102,12 @@ class Launch:
     def finish(self, timeout: float = 180.0) -> tuple[int, str]:
         try:
             self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            # where it hangs: faulthandler (PYTHONFAULTHANDLER) prints every thread's stack
+            self.proc.send_signal(signal.SIGABRT)
+            self.reader.join(timeout=10)
+            pytest.fail(f"no exit within {timeout:g} s; stderr ends: "
+                        + "\n".join(self.lines[-60:]))
         finally:
             stop([self.proc])
         self.reader.join(timeout=5)

@@ -181,13 +181,14 @@ def test_netns_run_reproduces_inprocess_run(launcher, tmp_path, scenario, t_fina
     hosts = re.findall(r"host (\S+): netns (cpf-\d+-\S+), (198\.18\.0\.\d+)", stderr)
     assert [h for h, _, _ in hosts] == [BASE, *names]
     assert len({a for _, _, a in hosts}) == len(hosts)
-    # every vehicle's status of every step crossed the bridge (a status is ~0.3 kB, and
-    # discovery alone is ~0.2 MB): at least 1 kB per step sent, 0.5 kB per step received
+    # the run's messages crossed the bridge: every vehicle's status of every step out (a
+    # status is ~0.3 kB with its headers, sent to clock, relay and recorder: measured 1.8 kB
+    # per step), every Step in (measured 0.5 kB per step, ~0.2 kB of it the Step itself)
     steps = round(t_final / load_scenario(ROOT / scenario).dt) + 1
     traffic = bridge_traffic(stderr)
     for name in names:
         rx, tx = traffic[name]
-        assert tx * 1e6 > 1000 * steps and rx * 1e6 > 500 * steps, (name, rx, tx)
+        assert tx * 1e6 > 1000 * steps and rx * 1e6 > 200 * steps, (name, rx, tx)
     assert_reproduces(run_dir, scenario, t_final)
 
 

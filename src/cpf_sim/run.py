@@ -9,15 +9,15 @@ Everything is checked before anything starts; bad input is refused with one line
 Ctrl-C or SIGTERM at any moment ends the run with one line (exit 130); a divergence with
 --stop-on-divergence exits 3. docs/architecture.md, "The run's command".
 """
+import os
 import signal
 import sys
 
 if __name__ == "__main__":
     # before the heavy imports: an interrupt while they run is one line too, not a traceback
     def _interrupted_at_start(*_):
-        sys.stderr.write("\n[cpf] interrupted while starting: nothing was run\n")
-        sys.stderr.flush()
-        import os
+        # os.write, not sys.stderr: the handler may run inside a write to sys.stderr
+        os.write(2, b"\n[cpf] interrupted while starting: nothing was run\n")
         os._exit(130)
 
     signal.signal(signal.SIGINT, _interrupted_at_start)
@@ -25,7 +25,6 @@ if __name__ == "__main__":
 
 import argparse  # noqa: E402
 import datetime as _dt  # noqa: E402
-import os  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -202,11 +201,12 @@ def claim_run_folder(out: Path) -> None:
 
 
 def main(argv=None) -> int:
-    for sig in (signal.SIGINT, signal.SIGTERM):       # both: KeyboardInterrupt, one message
-        signal.signal(sig, signal.default_int_handler)
-    args = parse_args(argv)
-    stage = {"name": "starting", "out": None, "mode": args.mode}
+    stage = {"name": "starting", "out": None, "mode": None}
     try:
+        for sig in (signal.SIGINT, signal.SIGTERM):   # both: KeyboardInterrupt, one message
+            signal.signal(sig, signal.default_int_handler)
+        args = parse_args(argv)
+        stage["mode"] = args.mode
         scenario = load(args)
         check_fleet(args, scenario)
         out = args.out or default_out(scenario)

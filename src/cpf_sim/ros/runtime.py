@@ -7,6 +7,7 @@ status says how it ended. Why a loop of our own: docs/architecture.md, "The node
 """
 from __future__ import annotations
 
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -126,6 +127,10 @@ def run_process(make: Callable[[], Process], *, label: str, argv=None, refused: 
     except (KeyboardInterrupt, ExternalShutdownException):
         return 130
     finally:
+        # the process is ending: a late Ctrl-C, or the launcher stopping the run at that
+        # moment, must not break its teardown (the launcher kills it after a grace if it hangs)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
         if process is not None:
             if process.on_exit is not None:
                 process.on_exit()
