@@ -34,22 +34,31 @@ HERE = Path(__file__).resolve().parent
 def bare_barrier(scenario, participants: list[str], workdir: Path, hosts: str = "local"
                  ) -> float:
     """The clock stepping do-nothing participants (signed acks, as the run's nodes)."""
+    return clock_run(scenario, workdir, hosts, {
+        name: [str(HERE / "barrier_participant.py"), name] for name in participants},
+        ["-p", "participants:=[" + ",".join(participants) + "]"])
+
+
+def clock_run(scenario, workdir: Path, hosts: str, processes: dict[str, list[str]],
+              clock_params: list[str], clock_script: list[str] = ()) -> float:
+    """The clock (unrecorded) stepping `processes` (name: script and arguments, to which the
+    keys file and the scenario file are appended); the clock's stepping wall time.
+    `clock_script`: the clock's process is that script (and arguments), not the clock's."""
     scenario_file = workdir / "scenario.yaml"
     scenario_file.write_text(yaml.safe_dump(scenario.data, sort_keys=False))
     keys = RunKeys(scenario.names)
     lease = allocate_domain()
-    places = make_hosts(hosts, participants, workdir / "hosts")
+    places = make_hosts(hosts, list(processes), workdir / "hosts")
     launch = Launch(hosts=places.__enter__())
     try:
         env = lease.env()
-        for name in participants:
-            launch.start(name, [str(HERE / "barrier_participant.py"), name, str(keys.path)],
-                         env, workdir)
+        for name, args in processes.items():
+            launch.start(name, [*args, str(keys.path), str(scenario_file)], env, workdir)
         files = RunFiles(scenario_file, workdir, keys.path)
-        clock = launch.start("clock", files.args(
-            "cpf_sim.ros.clock", "-p", "recorder:=false",
-            "-p", "participants:=[" + ",".join(participants) + "]"), env, workdir,
-            stdout=subprocess.PIPE)
+        clock_args = files.args("cpf_sim.ros.clock", "-p", "recorder:=false", *clock_params)
+        if clock_script:
+            clock_args = [*clock_script, str(keys.path), str(scenario_file), *clock_args[2:]]
+        clock = launch.start("clock", clock_args, env, workdir, stdout=subprocess.PIPE)
         wall = None
         for line in clock.popen.stdout:
             parts = line.split()
