@@ -23,7 +23,6 @@ from pathlib import Path
 import yaml
 
 from bench_distributed import HERE, bare_barrier, clock_run
-
 from cpf_sim.fleet import fleet_scenario
 from cpf_sim.scenario import DEFAULT_SCENARIO, Scenario, load_scenario
 

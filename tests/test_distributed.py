@@ -154,10 +154,9 @@ def test_clock_names_a_silent_participant_after_its_timeout(spawn, tmp_path):
     keys = write_keys(tmp_path / "keys.json", KeySet.generate(scenario.names))
     common = ["--ros-args", "-p", f"scenario_file:={file}", "-p", f"keys_file:={keys}",
               "-p", f"base_dir:={ROOT / 'scenarios'}", "-p", "recorder:=false"]
-    spawn(["-m", "cpf_sim.ros.relay", *common])
     vehicles = {n: spawn(["-m", "cpf_sim.ros.vehicle", *common, "-r", f"__ns:=/{n}",
                           "-p", f"vehicle:={n}"]) for n in scenario.names}
-    clock = spawn(["-m", "cpf_sim.ros.clock", *common, "-p", "timeout:=2.0"])
+    clock = spawn(["-m", "cpf_sim.ros.base", *common, "-p", "timeout:=2.0"])   # and the relay
     for line in clock.stdout:                      # progress lines: wait for step > 100
         parts = line.split()
         if parts and parts[0] == b"progress" and int(parts[1]) > 100:

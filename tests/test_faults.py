@@ -187,7 +187,7 @@ def test_a_forger_holding_no_key_changes_neither_gamma_nor_tx(run_dir, busy_refe
     # the vehicles refused forged Steps and Deliveries, and counted them
     assert series.data["rx_rejected"][-1].sum() > busy_reference.data["rx_rejected"][-1].sum()
     refused = re.search(r"refused (\d+) control messages",
-                        (run_dir / "logs" / "clock.log").read_text())
+                        (run_dir / "logs" / "base.log").read_text())
     assert refused and int(refused.group(1)) >= sent["ack"] // 2
     logs_without_tracebacks(run_dir)
 

@@ -1,4 +1,5 @@
-"""Launch a distributed run: clock, relay, recorder and one process per vehicle.
+"""Launch a distributed run: the base process (clock and relay), the recorder, and one process
+per vehicle (or per K vehicles).
 
 Every run gets its own ROS_DOMAIN_ID (`cpf_sim.domain`), printed at start so that `cpf topic
 ...` can attach to it. Each node runs in its own process group; whatever happens (the run
@@ -187,8 +188,8 @@ def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str =
         try:
             _start_nodes(launch, scenario, files, out / "recording" if record else None,
                          env, log_dir, remote, vehicles_per_process)
-            clock = launch.start("clock", files.args(
-                "cpf_sim.ros.clock", "-p", f"mode:={mode}", "-p", f"rate:={float(rate)}",
+            clock = launch.start("base", files.args(     # the clock and the relay
+                "cpf_sim.ros.base", "-p", f"mode:={mode}", "-p", f"rate:={float(rate)}",
                 "-p", f"timeout:={float(timeout)}", "-p", f"startup_timeout:={join_timeout}",
                 "-p", f"stop_on_divergence:={str(stop_on_divergence).lower()}",
                 "-p", f"recorder:={str(record).lower()}"), env, log_dir, stdout=subprocess.PIPE)
@@ -226,13 +227,12 @@ def _removing_keys(keys: RunKeys, progress):
 def _start_nodes(launch: Launch, scenario: Scenario, files: RunFiles, recording: Path | None,
                  env: dict, log_dir: Path, remote: tuple[str, ...] = (),
                  per_process: int = 1) -> None:
-    """The recorder (when recording), the relay and the vehicles not `remote`, `per_process`
+    """The recorder (when recording) and the vehicles not `remote`, `per_process`
     to a process (one: the single-vehicle command line, `-r __ns:=/NAME -p vehicle:=NAME`)."""
     recorder_flag = ("-p", f"recorder:={str(recording is not None).lower()}")
     if recording is not None:
         launch.start("recorder", files.args("cpf_sim.ros.recorder",
                                             "-p", f"output:={recording}"), env, log_dir)
-    launch.start("relay", files.args("cpf_sim.ros.relay", *recorder_flag), env, log_dir)
     names = [n for n in scenario.names if n not in remote]
     for group in (names[i:i + per_process] for i in range(0, len(names), per_process)):
         if len(group) == 1:

@@ -5,13 +5,11 @@ acoustic channel), the very object the in-process runner uses. A vehicle's statu
 acknowledges step k, announces its packets and gives its position; with all of them in, the
 relay publishes the Deliveries due at k+1 (the senders' messages, unchanged), the acoustic
 frames decided, and Ack{k} (docs/architecture.md, "One step, through both runners").
-
-    python -m cpf_sim.ros.relay --ros-args -p scenario_file:=run/scenario.yaml
+It runs in the base process, beside the clock (`cpf_sim.ros.base`).
 """
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections import Counter, defaultdict
 
@@ -19,7 +17,6 @@ import numpy as np
 from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, FrameLog, RelayStats, VehicleStatus
 from rclpy.node import Node
 
-from cpf_coordination.config import ConfigError
 from cpf_coordination.links import kinematics
 from cpf_coordination.packets import Kind, Packet
 from cpf_msgs_py import topics
@@ -32,7 +29,7 @@ from cpf_sim.keys import read_keys
 from cpf_sim.scenario import load_run_scenario
 
 from .participant import ReadinessGate, Requirement, RunEnd
-from .runtime import Process, run_process
+from .runtime import Process
 
 
 class RelayNode(Node):
@@ -231,10 +228,3 @@ def make_relay() -> Process:
                   started=lambda: node.closed_at is not None)
     return Process([node], RunEnd(node, node.keys.run).exit_status)
 
-
-def main(argv=None) -> int:
-    return run_process(make_relay, label="relay", argv=argv, refused=(ConfigError,))
-
-
-if __name__ == "__main__":
-    sys.exit(main())
