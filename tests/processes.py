@@ -1,9 +1,11 @@
 """Process clean-up shared by the tests that spawn nodes: nothing outlives its test."""
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 
 def stop(procs, sig: int = signal.SIGINT, grace: float = 5.0) -> None:
@@ -33,6 +35,19 @@ def sweep(marker: str) -> None:
                 os.kill(int(pid), signal.SIGKILL)
             except ProcessLookupError:
                 pass
+
+
+def shared_memory_segments(marker: str) -> set[str]:
+    """The Fast DDS shared-memory files mapped by the processes running `marker`."""
+    found = set()
+    pids = subprocess.run(["pgrep", "-f", marker], capture_output=True, text=True).stdout
+    for pid in pids.split():
+        try:
+            maps = Path(f"/proc/{pid}/maps").read_text()
+        except OSError:
+            continue
+        found |= set(re.findall(r"/dev/shm/(fast\S*)", maps))
+    return found
 
 
 def kill_node_of_a_run(args: list[str], pattern: str, run_dir, cwd, settle: float):

@@ -23,7 +23,7 @@ from cpf_sim.recording.reader import decode, iter_messages
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import load_scenario
 from cpf_sim.series import RunSeries
-from processes import kill_node_of_a_run, stop, sweep
+from processes import kill_node_of_a_run, shared_memory_segments, stop, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.ros        # every test here spawns node processes
@@ -182,6 +182,8 @@ def test_ctrl_c_stops_every_node_and_leaves_a_readable_recording(run_dir):
             if "t =" in line:
                 break
         time.sleep(2.0)
+        # on one host too, the nodes talk UDP over loopback (cpf_sim.hosts.LocalHosts)
+        segments = shared_memory_segments(str(run_dir))
         os.killpg(proc.pid, signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
@@ -190,6 +192,7 @@ def test_ctrl_c_stops_every_node_and_leaves_a_readable_recording(run_dir):
             proc.wait(timeout=30)
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
+    assert segments == set(), segments
     left = subprocess.run(["pgrep", "-f", str(run_dir)], capture_output=True, text=True).stdout
     assert left.split() == [], f"orphaned processes: {left}"
     steps = sum(1 for _ in iter_messages(run_dir / "recording", ["/cpf/step"]))

@@ -28,7 +28,7 @@ from cpf_sim.hosts import (
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import load_scenario
 from cpf_sim.series import RunSeries
-from processes import stop, sweep
+from processes import shared_memory_segments, stop, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 UNAVAILABLE = netns_unavailable()
@@ -78,19 +78,6 @@ def assert_reproduces(run_dir: Path, scenario: str, t_final: float, sets=()) -> 
         assert np.array_equal(distributed.data[field], array, equal_nan=True), field
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["mode"] == "distributed" and summary["recording"]["complete"]
-
-
-def shared_memory_segments(marker: str) -> set[str]:
-    """The Fast DDS shared-memory segments mapped by the processes running `marker`."""
-    found = set()
-    pids = subprocess.run(["pgrep", "-f", marker], capture_output=True, text=True).stdout
-    for pid in pids.split():
-        try:
-            maps = Path(f"/proc/{pid}/maps").read_text()
-        except OSError:
-            continue
-        found |= set(re.findall(r"/dev/shm/(fast\S*)", maps))
-    return found
 
 
 def bridge_traffic(stderr: str) -> dict[str, tuple[float, float]]:

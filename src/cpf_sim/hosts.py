@@ -48,10 +48,18 @@ class HostsError(RuntimeError):
 
 
 class LocalHosts:
-    """Every node on this host, over whatever transport Fast DDS picks (shared memory)."""
+    """Every node on this host, over UDP on loopback.
+
+    Not Fast DDS's shared memory: with many node processes on few cores, a listener that is
+    not scheduled in time has its port declared dead, and the sender's port recovery
+    (`SharedMemManager::Port::regenerate_port`, Fast DDS 2.14) can block for good, so whole
+    vehicles are never discovered (eProsima/Fast-DDS#6485; seen at 64 vehicle processes).
+    Loopback UDP costs the paper run the same (README, "Fleets"), and a killed node leaves
+    nothing behind in /dev/shm.
+    """
 
     def env(self, process: str, env: dict) -> dict:
-        return env
+        return {**env, "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
 
     def enter(self, process: str):
         return None
