@@ -598,3 +598,17 @@ def test_ring_scenario_meets_its_figures(ring_run):
     in_slow = (a1["t"] >= 40.0 - 1e-9) & (a1["t"] < 60.0 - 1e-9)
     assert np.count_nonzero(in_slow) > 0.8 * slow["tx"]
     assert np.all(series.gamma_dot[(t >= 40.0 - 1e-9) & (t < 60.0 - 1e-9), 1] == 0.02)
+
+
+def test_a_run_aborted_before_its_first_step_leaves_a_summary_and_no_figures(tmp_path):
+    """A distributed run whose step 0 never completed (a node hung at the start): the run
+    folder holds summary.json and series.npz, and no figure of nothing."""
+    from cpf_sim.rundir import write_run_folder
+    from cpf_sim.series import SeriesBuilder
+    sc = load_scenario(SCENARIO_DIR / "paper_auv3.yaml", t_final=1.0)
+    series = SeriesBuilder(sc.names, sc.n_steps, sc.dt, list(sc.graph.edges)).finish(steps=0)
+    summary = write_run_folder(tmp_path, sc, series, "distributed", 0.0,
+                               recording={"complete": False, "end": "ABORTED"})
+    assert summary["steps"] == 0 and summary["tx_total"] == 0
+    assert (tmp_path / "summary.json").is_file() and (tmp_path / "series.npz").is_file()
+    assert not list(tmp_path.glob("*.png"))

@@ -40,7 +40,7 @@ def write_run_folder(out: Path, scenario: Scenario, series: RunSeries, mode: str
         write_frames_csv(out / "frames.csv", series)
     write_summary(out / "summary.json", summary)
     series.save(out / "series.npz")
-    if not figures:
+    if not figures or len(series.t) == 0:        # a run aborted before its first step: no plot
         return summary
     # matplotlib takes ~0.5 s to import: only when figures are written, not for
     # `cpf-run --help` or a refused scenario
