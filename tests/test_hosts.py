@@ -114,9 +114,6 @@ def test_netns_hosts_are_isolated_and_removed(tmp_path):
         assert sorted(x["ifname"] for x in links) == ["br0", "lo", "p0", "p1", "p2"]
         assert not [a for x in links if x["ifname"] != "lo" for a in x["addr_info"]
                     if a["family"] == "inet"]
-        # a hub for multicast: every host gets discovery, whether or not the bridge saw its join
-        bridge = json.loads(ip("-n", hosts.switch, "-j", "-d", "link", "show", "br0"))[0]
-        assert bridge["linkinfo"]["info_data"]["mcast_snooping"] == 0
         for ns in (hosts.switch, hosts.namespace(BASE)):                   # nothing forwards
             assert subprocess.run(["ip", "netns", "exec", ns, "cat",
                                    "/proc/sys/net/ipv4/ip_forward"], capture_output=True,

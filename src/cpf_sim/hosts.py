@@ -243,9 +243,7 @@ class NetnsHosts:
         self.made = True
         _batch(None, [f"netns add {ns}" for ns in
                       [self.switch, *(self.namespace(h) for h in self.hosts)]])
-        # no IGMP snooping: without a querier a host whose join the bridge missed would get
-        # no discovery multicast at all (from ~32 hosts on, the base saw no vehicle)
-        _batch(self.switch, ["link add br0 type bridge mcast_snooping 0", "link set br0 up", *(
+        _batch(self.switch, ["link add br0 type bridge", "link set br0 up", *(
             line for i, host in enumerate(self.hosts) for line in (
                 f"link add p{i} type veth peer name {VETH} netns {self.namespace(host)}",
                 f"link set p{i} master br0 up"))])
