@@ -109,6 +109,10 @@ def test_netns_hosts_are_isolated_and_removed(tmp_path):
             profile = hosts.profile(host).read_text()
             assert "<useBuiltinTransports>false</useBuiltinTransports>" in profile
             assert f"<address>{hosts.address(host)}</address>" in profile
+            # discovery by unicast too: the base to every host, a vehicle's host to the base
+            peers = re.findall(r"<udpv4><address>([\d.]+)</address></udpv4>", profile)
+            assert peers == [hosts.address(h) for h in
+                             ((BASE, "a", "b") if host == BASE else (BASE, host))]
         # the switch holds the bridge and its ports only: no physical interface, no address
         links = json.loads(ip("-n", hosts.switch, "-j", "addr", "show"))
         assert sorted(x["ifname"] for x in links) == ["br0", "lo", "p0", "p1", "p2"]

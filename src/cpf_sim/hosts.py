@@ -118,9 +118,12 @@ def sweep_stale_namespaces() -> list[str]:
     return stale
 
 
-def transport_profile(address: str) -> str:
+def transport_profile(address: str, peers: list[str]) -> str:
     """A Fast DDS XML profile: UDPv4 only (no built-in shared-memory transport), sending and
-    listening on `address` alone, made the default participant profile."""
+    listening on `address` alone, made the default participant profile; discovery is also
+    sent to `peers` by unicast (multicast across the bridge was lost from ~32 hosts on)."""
+    locators = "".join(f"""
+          <locator><udpv4><address>{peer}</address></udpv4></locator>""" for peer in peers)
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <!-- cpf netns host {address}: UDPv4 only, on this host's bridge address (no shared memory) -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
@@ -136,6 +139,10 @@ def transport_profile(address: str) -> str:
     </transport_descriptors>
     <participant profile_name="cpf_host" is_default_profile="true">
       <rtps>
+        <builtin>
+          <initialPeersList>{locators}
+          </initialPeersList>
+        </builtin>
         <userTransports>
           <transport_id>cpf_udp</transport_id>
         </userTransports>
@@ -252,7 +259,10 @@ class NetnsHosts:
             f"addr add {self.address(host)}/24 dev {VETH}",
             f"route add 224.0.0.0/4 dev {VETH}"] for host in self.hosts})
         for host in self.hosts:
-            self.profile(host).write_text(transport_profile(self.address(host)))
+            # the base talks to every host, a vehicle's host to the base (and itself)
+            peers = self.hosts if host == BASE else [BASE, host]
+            self.profile(host).write_text(transport_profile(
+                self.address(host), [self.address(p) for p in peers]))
 
     def remove(self) -> None:
         """Delete every namespace of this run (the bridge and the veths go with them); a
