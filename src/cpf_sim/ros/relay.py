@@ -227,4 +227,3 @@ def make_relay() -> Process:
                   ack_readers=node.readers, ack_pub=node.ack_pub,
                   started=lambda: node.closed_at is not None)
     return Process([node], RunEnd(node, node.keys.run).exit_status)
-
