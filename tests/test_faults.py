@@ -61,9 +61,10 @@ class Launch:
     """`python -m cpf_sim.run ARGS --out RUN_DIR` as a terminal starts it (a session of its own,
     SIGINT at its default); stderr lines are collected as they come."""
 
-    def __init__(self, args: list[str], run_dir: Path):
+    def __init__(self, args: list[str], run_dir: Path, python_flags: tuple[str, ...] = ()):
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "cpf_sim.run", *args, "--out", str(run_dir)], cwd=ROOT,
+            [sys.executable, *python_flags, "-m", "cpf_sim.run", *args, "--out", str(run_dir)],
+            cwd=ROOT,
             env={**os.environ, "PYTHONFAULTHANDLER": "1"},
             stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, start_new_session=True,
             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
@@ -283,7 +284,9 @@ def test_a_recorder_stalled_past_the_timeout_stops_the_run_and_names_it(run_dir)
 def interrupt_at(launch: Launch, run_dir: Path, stage: str) -> None:
     """Wait until the run is in `stage`."""
     if stage == "import":
-        time.sleep(0.3)                  # the interpreter is importing numpy, rclpy, ...
+        # -X importtime (below) reports each import as it ends: a submodule of numpy means
+        # numpy, and cpf's modules after it, are still being imported, however fast the machine
+        launch.wait_for(r"^import time:.*\| +numpy\.")
     elif stage == "start-up":
         launch.wait_for(r"ROS_DOMAIN_ID=")
         time.sleep(0.5)                  # the nodes are starting
@@ -299,7 +302,7 @@ def interrupt_at(launch: Launch, run_dir: Path, stage: str) -> None:
     ("import", signal.SIGINT), ("start-up", signal.SIGINT), ("stepping", signal.SIGTERM),
     ("analysis", signal.SIGINT)])
 def test_an_interrupt_at_any_stage_is_one_line_and_exit_130(run_dir, stage, sig):
-    launch = Launch([PAPER], run_dir)
+    launch = Launch([PAPER], run_dir, ("-X", "importtime") if stage == "import" else ())
     interrupt_at(launch, run_dir, stage)
     os.killpg(launch.proc.pid, sig)                 # a terminal signals the whole group
     code, err = launch.finish(timeout=60)
