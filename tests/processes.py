@@ -1,4 +1,5 @@
 """Process clean-up shared by the tests that spawn nodes: nothing outlives its test."""
+import contextlib
 import os
 import re
 import signal
@@ -6,6 +7,9 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+import psutil
+import pytest
 
 
 def stop(procs, sig: int = signal.SIGINT, grace: float = 5.0) -> None:
@@ -75,3 +79,37 @@ def kill_node_of_a_run(args: list[str], pattern: str, run_dir, cwd, settle: floa
             proc.wait(timeout=30)
     return proc.returncode, err
 
+
+
+def run_launcher(args: list[str], *, timeout: float, cwd) -> subprocess.CompletedProcess:
+    """`python -m cpf_sim.run ARGS` to its end, like subprocess.run(capture_output=True,
+    text=True). If it is still running after `timeout` s, the test fails with every thread's
+    stack of the launcher and of its nodes (SIGUSR1: the launcher writes them to its stderr,
+    a node to its log, which is quoted when the run has `--out`)."""
+    proc = subprocess.Popen([sys.executable, "-m", "cpf_sim.run", *args], cwd=cwd, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        family = _family(proc.pid)
+        for sig in (signal.SIGUSR1, signal.SIGKILL):
+            for p in family:
+                with contextlib.suppress(psutil.NoSuchProcess):
+                    p.send_signal(sig)
+            time.sleep(1.0)                   # for the stacks to be written
+        out, err = proc.communicate()
+        logs = Path(args[args.index("--out") + 1]) / "logs" if "--out" in args else None
+        quoted = "".join(f"\n--- {log.name}\n" + log.read_text(errors="replace")[-6000:]
+                         for log in sorted(logs.glob("*.log"))) if logs else ""
+        pytest.fail(f"the run did not end within {timeout:g} s; its stderr:\n{err[-8000:]}"
+                    + quoted, pytrace=False)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+def _family(pid: int) -> list[psutil.Process]:
+    """A process and all its descendants (those still there)."""
+    try:
+        parent = psutil.Process(pid)
+        return [parent, *parent.children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return []

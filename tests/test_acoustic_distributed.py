@@ -3,8 +3,6 @@ vehicles' statuses, publishes its frame records on /relay/frames, and the run fo
 from the recording (series.npz, frames.csv, summary.json with its channel section) is the
 in-process run's, bit for bit."""
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +13,7 @@ from cpf_sim.rundir import write_run_folder
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import load_scenario
 from cpf_sim.series import RunSeries
-from processes import sweep
+from processes import run_launcher, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = "scenarios/paper_auv3_acoustic.yaml"
@@ -37,9 +35,8 @@ def run_dir(tmp_path):
                          ids=["tdma-slowdown", "random-access-lossy"])
 def test_acoustic_run_folder_is_the_inprocess_one(run_dir, tmp_path, sets, t_final):
     overrides = [a for s in sets for a in ("--set", s)]
-    result = subprocess.run([sys.executable, "-m", "cpf_sim.run", SCENARIO, "--mode",
-                             "distributed", "--t-final", str(t_final), "--out", str(run_dir),
-                             *overrides], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    result = run_launcher([SCENARIO, "--mode", "distributed", "--t-final", str(t_final),
+                           "--out", str(run_dir), *overrides], timeout=300, cwd=ROOT)
     assert result.returncode == 0, result.stderr
     sc = load_scenario(ROOT / SCENARIO, sets, t_final=t_final)
     reference, _ = run_inprocess(sc)

@@ -1,8 +1,6 @@
 """Several vehicles per process (`--vehicles-per-process K`): each vehicle its own node, in its
 own namespace, on one loop; the run is the in-process run, bit for bit, for every K; a dead
 process of several vehicles is named by its vehicles."""
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +12,7 @@ from cpf_sim.recording.reader import iter_messages
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import load_scenario
 from cpf_sim.series import RunSeries
-from processes import kill_node_of_a_run, sweep
+from processes import kill_node_of_a_run, run_launcher, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.ros        # every test here spawns node processes
@@ -43,9 +41,8 @@ T_FINAL = 4.0
 def test_every_grouping_reproduces_the_inprocess_run(tmp_path, fleet9, reference, k):
     out = tmp_path / "run"
     try:
-        r = subprocess.run([sys.executable, "-m", "cpf_sim.run", str(fleet9), "--t-final",
-                            str(T_FINAL), "--vehicles-per-process", str(k), "--out", str(out)],
-                           capture_output=True, text=True, timeout=300, cwd=ROOT)
+        r = run_launcher([str(fleet9), "--t-final", str(T_FINAL), "--vehicles-per-process",
+                          str(k), "--out", str(out)], timeout=300, cwd=ROOT)
     finally:
         sweep(str(out))
     assert r.returncode == 0, r.stderr

@@ -23,7 +23,7 @@ from cpf_sim.recording.reader import decode, iter_messages
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import load_scenario
 from cpf_sim.series import RunSeries
-from processes import kill_node_of_a_run, shared_memory_segments, stop, sweep
+from processes import kill_node_of_a_run, run_launcher, shared_memory_segments, stop, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.ros        # every test here spawns node processes
@@ -37,8 +37,7 @@ def run_dir(tmp_path):
 
 
 def run_cpf(args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "cpf_sim.run", *args], capture_output=True,
-                          text=True, timeout=timeout, cwd=ROOT)
+    return run_launcher(args, timeout=timeout, cwd=ROOT)
 
 
 POLICY = "communication.trigger.policy="
@@ -161,14 +160,22 @@ def test_clock_names_a_silent_participant_after_its_timeout(spawn, tmp_path):
         parts = line.split()
         if parts and parts[0] == b"progress" and int(parts[1]) > 100:
             break
+    vehicles["auv1"].send_signal(signal.SIGUSR1)   # its stacks, to its log; it goes on
     vehicles["auv3"].kill()
-    _, err = clock.communicate(timeout=60)
+    out, err = clock.communicate(timeout=60)
     assert clock.returncode == 3
     message = err.decode()
     assert "aborted" in message and "auv3" in message and "auv1" not in message
+    # while it waited 2 s for auv3, the clock said it was alive (the launcher's liveness
+    # check, cpf_sim.distributed), and its last line says how the run ended
+    lines = out.split(b"\n")
+    assert b"alive" in lines and lines[-2:] == [b"end 3", b""], lines[-5:]
     # the other nodes stop on the latched ABORTED state
     for name in ("auv1", "auv2"):
-        assert vehicles[name].wait(timeout=20) == 0
+        _, log = vehicles[name].communicate(timeout=20)
+        assert vehicles[name].returncode == 0
+        dumped = b"most recent call first" in log and b"in run_process" in log
+        assert dumped == (name == "auv1"), log[-2000:]
 
 
 def test_ctrl_c_stops_every_node_and_leaves_a_readable_recording(run_dir):

@@ -4,7 +4,8 @@
   every forged or replayed message is refused, counted and filed apart in the recording.
 - The launcher killed with SIGKILL takes every node with it; the domain lease outlives them.
 - A paused recorder slows the run and loses nothing; one stalled past the timeout stops it,
-  named, and summary.json says what the recording lacks.
+  named, and summary.json says what the recording lacks. A base process that hangs is stopped
+  and named.
 - SIGINT / SIGTERM at any stage: one line, exit 130, no traceback, no orphan.
 Bad input (one line, exit 2, no node started) is in tests/test_bad_input.py.
 """
@@ -277,6 +278,22 @@ def test_a_recorder_stalled_past_the_timeout_stops_the_run_and_names_it(run_dir)
     assert rec["complete"] is False and rec["end"] == "ABORTED" and "recorder" in rec["reason"]
     assert rec["missing"] and summary["steps"] < 2001
     logs_without_tracebacks(run_dir)
+
+
+def test_a_base_process_that_hangs_is_stopped_and_named(run_dir):
+    """The base process stops for good mid-run (SIGSTOP: it neither steps nor prints, like a
+    process stuck in C): the launcher finds it silent, stops it, names it, and leaves nothing."""
+    launch = Launch(BUSY, run_dir)
+    launch.wait_for_step(200)
+    os.kill(pid_of("base", run_dir), signal.SIGSTOP)
+    code, err = launch.finish(timeout=120)
+    assert code == 1, err[-2000:]
+    assert re.search(r"run failed: the base process \(clock and relay\) printed nothing for "
+                     r"30 s: it hangs", err), err[-2000:]
+    assert "[cpf] killed, as they did not stop: base" in err
+    assert alive(run_dir) == [], "an orphaned process"
+    rec = json.loads((run_dir / "summary.json").read_text())["recording"]
+    assert rec["complete"] is False and rec["missing"]
 
 
 # -- interrupts ---------------------------------------------------------------------------------

@@ -6,6 +6,8 @@ internals fails here, loudly, rather than in a run.
 """
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
 
 import pytest
@@ -117,3 +119,26 @@ def test_run_end_follows_the_latched_run_state(context):
     late_end = RunEnd(late, KEY)                          # latched: a late joiner sees it too
     loop = LeanLoop([clock, late])
     assert spin_until(loop, lambda: late_end.exit_status() == 0) and late_end.rejected == 0
+
+
+STUCK_TEARDOWN = """
+import sys, time
+from rclpy.node import Node
+from cpf_sim.ros import runtime
+
+class StuckNode(Node):
+    def destroy_node(self):
+        time.sleep(3600)                 # as a middleware that never returns
+
+runtime.TEARDOWN_S = 1.0
+node = lambda: StuckNode("stuck", start_parameter_services=False)
+sys.exit(runtime.run_process(lambda: runtime.Process([node()], lambda: 0), label="stuck"))
+"""
+
+
+def test_a_teardown_that_hangs_exits_with_its_stacks(ros_domain):
+    """SIGTERM is ignored during teardown, so the process bounds it itself."""
+    done = subprocess.run([sys.executable, "-c", STUCK_TEARDOWN], capture_output=True,
+                          text=True, timeout=60, env=ros_domain.env())
+    assert done.returncode == 1
+    assert "most recent call first" in done.stderr and "in destroy_node" in done.stderr

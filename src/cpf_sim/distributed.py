@@ -4,13 +4,17 @@ per vehicle (or per K vehicles).
 Every run gets its own ROS_DOMAIN_ID (`cpf_sim.domain`), printed at start so that `cpf topic
 ...` can attach to it. Each node runs in its own process group; whatever happens (the run
 ends, a node fails, Ctrl-C), every process is stopped before this returns: SIGINT, then
-SIGTERM, then SIGKILL. The recorder is stopped last so that it finishes a readable file.
+SIGTERM, then SIGKILL (after SIGUSR1, on which a node writes its threads' stacks to its log).
+The recorder is stopped last so that it finishes a readable file. No wait is unbounded: the
+clock prints a line at least once a second while its loop runs, so a base process that falls
+silent hangs, and is stopped and named.
 """
 from __future__ import annotations
 
 import ctypes
 import math
 import os
+import queue
 import signal
 import subprocess
 import sys
@@ -87,6 +91,7 @@ class Launch:
     procs: list[NodeProcess] = field(default_factory=list)
     keep_fds: tuple[int, ...] = ()
     hosts: LocalHosts | NetnsHosts = field(default_factory=LocalHosts)   # where `name` runs
+    killed: list[str] = field(default_factory=list)    # the processes that had to be killed
 
     def start(self, name: str, args: list[str], env: dict, log_dir: Path,
               stdout=None, vehicles: tuple[str, ...] = ()) -> NodeProcess:
@@ -111,31 +116,53 @@ class Launch:
     def stop(self, grace: float = 5.0, order: list[str] | None = None) -> None:
         """Stop every process still running (those named in `order` last, in that order);
         a second Ctrl-C waits until this is done, so that nothing is left running."""
+        order = order or []
+        self._stop([[p for p in self.procs if p.name not in order],
+                    [p for name in order for p in self.procs if p.name == name]], grace)
+
+    def stop_one(self, proc: NodeProcess, grace: float = 2.0) -> None:
+        """Stop one process (a hung one: its stacks are written to its log first)."""
+        self._stop([[proc]], grace)
+
+    def _stop(self, groups: list[list[NodeProcess]], grace: float) -> None:
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _INTERRUPTS)
         try:
-            self._stop(grace, order or [])
+            for group in groups:
+                self._stop_group(group, grace)
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
-    def _stop(self, grace: float, order: list[str]) -> None:
-        first = [p for p in self.procs if p.name not in order]
-        last = [p for name in order for p in self.procs if p.name == name]
-        for group in (first, last):
-            for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-                alive = [p for p in group if p.popen.poll() is None]
-                if not alive:
-                    break
-                for p in alive:
-                    try:
-                        os.killpg(p.popen.pid, sig)
-                    except ProcessLookupError:
-                        pass
-                deadline = time.monotonic() + grace
-                for p in alive:
-                    try:
-                        p.popen.wait(timeout=max(0.05, deadline - time.monotonic()))
-                    except subprocess.TimeoutExpired:
-                        pass
+    def _stop_group(self, group: list[NodeProcess], grace: float) -> None:
+        """SIGINT, SIGTERM, then SIGKILL, `grace` s apart, to those still running."""
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            alive = [p for p in group if p.popen.poll() is None]
+            if not alive:
+                break
+            if sig == signal.SIGKILL:
+                self.killed += [p.name for p in alive]
+                _dump_stacks(alive)
+            for p in alive:
+                try:
+                    os.killpg(p.popen.pid, sig)
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + grace
+            for p in alive:
+                try:
+                    p.popen.wait(timeout=max(0.05, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+
+
+def _dump_stacks(procs: list[NodeProcess], settle: float = 0.5) -> None:
+    """Ask processes that do not stop for their threads' stacks (SIGUSR1: each writes them
+    to its log, `cpf_sim.ros.runtime`), so that a hang is diagnosed rather than only ended."""
+    for p in procs:
+        try:
+            os.kill(p.popen.pid, signal.SIGUSR1)
+        except ProcessLookupError:
+            pass
+    time.sleep(settle)
 
 
 @dataclass(frozen=True)
@@ -193,13 +220,17 @@ def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str =
                 "-p", f"timeout:={float(timeout)}", "-p", f"startup_timeout:={join_timeout}",
                 "-p", f"stop_on_divergence:={str(stop_on_divergence).lower()}",
                 "-p", f"recorder:={str(record).lower()}"), env, log_dir, stdout=subprocess.PIPE)
-            _follow_clock(clock, launch, _removing_keys(keys, progress))
-            code = clock.popen.wait()
+            # silent at most while it starts, or paces a real-time step, and CLOCK_SILENCE_S
+            pauses = (join_timeout, scenario.dt / rate if mode == "realtime" else 0.0)
+            code = _follow_clock(clock, launch, _removing_keys(keys, progress), log, pauses)
             if code != 0:
                 raise RunFailed(clock.tail(5) or f"the clock exited with status {code}")
             return _wait_for_recorder(launch, out / "recording") if record else None
         finally:
             launch.stop(order=["recorder"])
+            if launch.killed:
+                print(f"[cpf] killed, as they did not stop: {', '.join(launch.killed)} (their "
+                      f"stacks are at the end of their logs in {log_dir})", file=log, flush=True)
             traffic = places.traffic()
             if traffic:
                 print("[cpf] bridge traffic, MB received/sent: " + ", ".join(
@@ -256,10 +287,75 @@ def _wait_for_recorder(launch: Launch, recording: Path) -> Path:
     return recording
 
 
-def _follow_clock(clock: NodeProcess, launch: Launch, progress) -> None:
-    """Relay the clock's progress lines. A node that exits while the clock runs ends the run
-    at once (the clock alone would notice only after its timeout): the clock is interrupted
-    and the error names the node."""
+# the clock prints at least once a second while its loop runs (ros/clock.py HEARTBEAT_S)
+CLOCK_SILENCE_S = 30.0
+# after its `end`, the base process drains (ros/runtime.py DRAIN_S = 10 s) and tears down
+END_GRACE_S = 30.0
+
+
+def _follow_clock(clock: NodeProcess, launch: Launch, progress, log,
+                  pauses: tuple[float, float] = (0.0, 0.0)) -> int:
+    """Relay the clock's progress lines until the base process exits; returns its exit
+    status. A node that exits while the clock runs ends the run at once (the clock alone would
+    notice only after its timeout): the clock is interrupted and the error names the node. A
+    base process silent for CLOCK_SILENCE_S hangs (`pauses`: the longer silences allowed
+    before its first line and between steps): it is stopped and named. One that does not
+    exit within END_GRACE_S of the run's `end`, or fails after it, is reported, and the run
+    keeps the status the clock gave at its `end`."""
+    failed = _watch_nodes(clock, launch)
+    lines: queue.Queue[str | None] = queue.Queue()
+    threading.Thread(target=_read_lines, args=(clock.popen.stdout, lines), daemon=True).start()
+    ended: int | None = None
+    silence = pauses[0] + CLOCK_SILENCE_S           # before its first line
+    while True:
+        try:
+            line = lines.get(timeout=silence)
+        except queue.Empty:
+            launch.stop_one(clock)
+            if ended is not None:
+                print(f"[cpf] the base process did not exit within {END_GRACE_S:g} s of the "
+                      f"run's end; its stacks are at the end of {clock.log}", file=log,
+                      flush=True)
+                return ended
+            if not failed:
+                raise RunFailed(f"the base process (clock and relay) printed nothing for "
+                                f"{silence:g} s: it hangs; its log ({clock.log}) ends:\n"
+                                + clock.tail(30)) from None
+            break
+        if line is None:
+            break
+        silence = pauses[1] + CLOCK_SILENCE_S
+        parts = line.split()
+        if len(parts) == 5 and parts[0] == "progress" and progress:
+            diverged_at = float(parts[4])
+            progress(int(parts[1]), float(parts[2]), int(parts[3]),
+                     None if math.isnan(diverged_at) else diverged_at)
+        elif len(parts) == 2 and parts[0] == "end":
+            ended, silence = int(parts[1]), END_GRACE_S
+    if failed:
+        p = failed[0]
+        code = p.popen.returncode
+        how = (f"was killed by {signal.Signals(-code).name}" if code < 0
+               else f"exited with status {code}")
+        raise RunFailed(f"{p.what} {how} during the run; its log ({p.log}) ends:\n"
+                        + p.tail(8))
+    code = clock.popen.wait()
+    if ended is not None and code != ended:       # its teardown failed: the run stands
+        print(f"[cpf] the base process exited with status {code} after the run's end; see "
+              f"{clock.log}", file=log, flush=True)
+        return ended
+    return code
+
+
+def _read_lines(stream, lines: queue.Queue) -> None:
+    for line in stream:
+        lines.put(line)
+    lines.put(None)                                  # the process closed its stdout: it ended
+
+
+def _watch_nodes(clock: NodeProcess, launch: Launch) -> list[NodeProcess]:
+    """The nodes that failed while the clock runs (filled by a thread, which interrupts the
+    clock on the first)."""
     failed: list[NodeProcess] = []
 
     def watch():
@@ -271,20 +367,5 @@ def _follow_clock(clock: NodeProcess, launch: Launch, progress) -> None:
                     return
             time.sleep(0.1)
 
-    watcher = threading.Thread(target=watch, daemon=True)
-    watcher.start()
-    for line in clock.popen.stdout:
-        parts = line.split()
-        if len(parts) == 5 and parts[0] == "progress" and progress:
-            diverged_at = float(parts[4])
-            progress(int(parts[1]), float(parts[2]), int(parts[3]),
-                     None if math.isnan(diverged_at) else diverged_at)
-    clock.popen.wait()
-    watcher.join(timeout=1)
-    if failed:
-        p = failed[0]
-        code = p.popen.returncode
-        how = (f"was killed by {signal.Signals(-code).name}" if code < 0
-               else f"exited with status {code}")
-        raise RunFailed(f"{p.what} {how} during the run; its log ({p.log}) ends:\n"
-                        + p.tail(8))
+    threading.Thread(target=watch, daemon=True).start()
+    return failed

@@ -7,8 +7,10 @@
 
 Everything is checked before anything starts; bad input is refused with one line (exit 2).
 Ctrl-C or SIGTERM at any moment ends the run with one line (exit 130); a divergence with
---stop-on-divergence exits 3. docs/architecture.md, "The run's command".
+--stop-on-divergence exits 3. `kill -USR1` prints every thread's stack and goes on (so does
+every node of the run, to its log). docs/architecture.md, "The run's command".
 """
+import faulthandler
 import os
 import signal
 import sys
@@ -22,6 +24,7 @@ if __name__ == "__main__":
 
     signal.signal(signal.SIGINT, _interrupted_at_start)
     signal.signal(signal.SIGTERM, _interrupted_at_start)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
 
 import argparse  # noqa: E402
 import datetime as _dt  # noqa: E402

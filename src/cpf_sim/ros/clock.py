@@ -30,6 +30,7 @@ from .runtime import Process, run_process
 
 # steps the run may go ahead of what the recorder holds (bounds the writers' backlog)
 RECORDER_WINDOW = 200
+HEARTBEAT_S = 1.0     # at most this long without a line on stdout while the loop runs
 
 
 class ClockNode(Node):
@@ -187,6 +188,9 @@ class ClockNode(Node):
         if self.result is not None:
             return
         now = time.monotonic()
+        if now - self.printed >= HEARTBEAT_S:
+            self.printed = now                  # the launcher knows this loop still runs
+            print("alive", flush=True)
         self.maybe_start()
         if self.step < 0 and now - self.started > self.startup_timeout:
             missing = sorted(self.waiting_for - self.ready) or [
@@ -245,7 +249,12 @@ class ClockNode(Node):
     def finish(self, state: int, reason: str):
         self.result = RunControl(state=state, last_step=self.step, reason=reason)
         self.control_pub.publish(sign(self.result, self.run_key))
-        self.control_pub.wait_for_all_acked(Duration(seconds=2.0))
+        print(f"end {self.status()}", flush=True)     # the launcher: the run has ended, so
+        self.control_pub.wait_for_all_acked(Duration(seconds=2.0))   # the process ends soon
+
+    def status(self) -> int:
+        """The exit status for the result: 3 when the run was aborted, else 0."""
+        return 3 if self.result.state == RunControl.ABORTED else 0
 
     def exit_status(self) -> int | None:
         """0 when the run completed, 3 when it was aborted (the reason on stderr)."""
@@ -256,8 +265,7 @@ class ClockNode(Node):
                   "key, or not valid for the run)", file=sys.stderr, flush=True)
         if self.result.state == RunControl.ABORTED:
             print(f"[clock] run aborted: {self.result.reason}", file=sys.stderr, flush=True)
-            return 3
-        return 0
+        return self.status()
 
 
 def make_clock() -> Process:

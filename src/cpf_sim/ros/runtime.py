@@ -4,9 +4,12 @@ Every node process of a run (vehicle, relay, clock, recorder) is `run_process(ma
 rclpy.init, `make()` builds the process's nodes, `LeanLoop` spins them until the process says
 it is done, `drain` waits until reliable readers hold everything published, and the exit
 status says how it ended. Why a loop of our own: docs/architecture.md, "The node runtime".
+`kill -USR1 PID` writes every thread's stack to the process's stderr (its log) and goes on:
+the launcher does so to a node that does not stop, before it kills it.
 """
 from __future__ import annotations
 
+import faulthandler
 import signal
 import sys
 import time
@@ -84,6 +87,7 @@ class LeanLoop:
 
 
 DRAIN_S = 10.0      # how long a node waits at its end for reliable readers to take its messages
+TEARDOWN_S = 10.0   # how long destroying the nodes and the context may take
 
 
 def drain(nodes: list[Node], seconds: float = DRAIN_S) -> bool:
@@ -108,7 +112,9 @@ def run_process(make: Callable[[], Process], *, label: str, argv=None, refused: 
 
     A configuration error (an exception of `refused`) exits 2 with one line; Ctrl-C or SIGTERM
     (rclpy's handlers shut the context down) exits 130; otherwise the process's own status.
+    A teardown that hangs exits 1 after TEARDOWN_S, its threads' stacks in the log.
     """
+    faulthandler.register(signal.SIGUSR1, all_threads=True)    # even when stuck in C
     rclpy.init(args=argv if argv is not None else sys.argv)
     process = None
     try:
@@ -131,9 +137,12 @@ def run_process(make: Callable[[], Process], *, label: str, argv=None, refused: 
         # moment, must not break its teardown (the launcher kills it after a grace if it hangs)
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_IGN)
-        if process is not None:
-            if process.on_exit is not None:
-                process.on_exit()
-            for node in process.nodes:
-                node.destroy_node()
+        if process is not None and process.on_exit is not None:
+            process.on_exit()
+        # a teardown stuck in the middleware must not keep the process (SIGTERM is ignored
+        # now): after TEARDOWN_S its stacks go to the log and it exits with status 1
+        faulthandler.dump_traceback_later(TEARDOWN_S, exit=True)
+        for node in process.nodes if process is not None else []:
+            node.destroy_node()
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()
