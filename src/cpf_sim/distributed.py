@@ -229,8 +229,9 @@ def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str =
         finally:
             launch.stop(order=["recorder"])
             if launch.killed:
-                print(f"[cpf] killed, as they did not stop: {', '.join(launch.killed)} (their "
-                      f"stacks are at the end of their logs in {log_dir})", file=log, flush=True)
+                print(f"\n[cpf] killed, as they did not stop: {', '.join(launch.killed)} (asked "
+                      f"first for their threads' stacks, at the end of their logs in {log_dir})",
+                      file=log, flush=True)
             traffic = places.traffic()
             if traffic:
                 print("[cpf] bridge traffic, MB received/sent: " + ", ".join(
@@ -313,14 +314,14 @@ def _follow_clock(clock: NodeProcess, launch: Launch, progress, log,
         except queue.Empty:
             launch.stop_one(clock)
             if ended is not None:
-                print(f"[cpf] the base process did not exit within {END_GRACE_S:g} s of the "
+                print(f"\n[cpf] the base process did not exit within {END_GRACE_S:g} s of the "
                       f"run's end; its stacks are at the end of {clock.log}", file=log,
                       flush=True)
                 return ended
             if not failed:
                 raise RunFailed(f"the base process (clock and relay) printed nothing for "
                                 f"{silence:g} s: it hangs; its log ({clock.log}) ends:\n"
-                                + clock.tail(30)) from None
+                                + (clock.tail(30) or "(the log is empty)")) from None
             break
         if line is None:
             break
