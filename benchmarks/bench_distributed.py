@@ -48,7 +48,7 @@ def clock_run(scenario, workdir: Path, hosts: str, processes: dict[str, list[str
     scenario_file.write_text(yaml.safe_dump(scenario.data, sort_keys=False))
     keys = RunKeys(scenario.names)
     lease = allocate_domain()
-    places = make_hosts(hosts, list(processes), workdir / "hosts")
+    places = make_hosts(hosts, list(processes), workdir / "hosts", processes=len(processes))
     launch = Launch(hosts=places.__enter__())
     try:
         env = lease.env()

@@ -3,16 +3,37 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
+from pathlib import Path
 
 import pytest
 
 from cpf_sim.domain import allocate_domain
+from cpf_sim.hosts import MAX_PARTICIPANT_IDS, PROFILE_VARIABLES, transport_profile
 from processes import stop
 
 # A shell starts background jobs (`.ci/run &`, nohup) with SIGINT ignored, and the children of
 # such a process inherit that: the Ctrl-C tests would then test nothing. A handler of our own is
 # not inherited; children start with the default and Python turns it into KeyboardInterrupt.
 signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def loopback_only():
+    """Every participant of the tests (this process's, tools', forgers', remote vehicles')
+    talks DDS over 127.0.0.1 alone, as a local run's nodes do (cpf_sim.hosts.LocalHosts):
+    no discovery multicast leaves the machine's interface."""
+    with tempfile.TemporaryDirectory(prefix="cpf-tests-") as folder:
+        profile = Path(folder) / "fastdds-loopback.xml"
+        profile.write_text(transport_profile("127.0.0.1", ["127.0.0.1"], MAX_PARTICIPANT_IDS))
+        previous = {var: os.environ.get(var) for var in PROFILE_VARIABLES}
+        os.environ.update({var: str(profile) for var in PROFILE_VARIABLES})
+        yield profile
+        for var, value in previous.items():
+            if value is None:
+                os.environ.pop(var, None)
+            else:
+                os.environ[var] = value
 
 
 @pytest.fixture

@@ -54,6 +54,16 @@ def shared_memory_segments(marker: str) -> set[str]:
     return found
 
 
+def udp_addresses(marker: str) -> set[str]:
+    """The local addresses of the UDP sockets of the processes running `marker`."""
+    found = set()
+    pids = subprocess.run(["pgrep", "-f", marker], capture_output=True, text=True).stdout
+    for pid in pids.split():
+        with contextlib.suppress(psutil.Error):
+            found |= {c.laddr.ip for c in psutil.Process(int(pid)).net_connections("udp")}
+    return found
+
+
 def kill_node_of_a_run(args: list[str], pattern: str, run_dir, cwd, settle: float):
     """Start `python -m cpf_sim.run ARGS`; once its recording exists and a process matching
     `pattern` (pgrep -f) has run `settle` s more, SIGKILL that process; returns the run's

@@ -17,13 +17,21 @@ import numpy as np
 import pytest
 
 from cpf_coordination.auth import KeySet
+from cpf_sim.hosts import PROFILE_VARIABLES
 from cpf_sim.keys import write_keys
 from cpf_sim.recording.info import bag_info
 from cpf_sim.recording.reader import decode, iter_messages
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import load_scenario
 from cpf_sim.series import RunSeries
-from processes import kill_node_of_a_run, run_launcher, shared_memory_segments, stop, sweep
+from processes import (
+    kill_node_of_a_run,
+    run_launcher,
+    shared_memory_segments,
+    stop,
+    sweep,
+    udp_addresses,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.ros        # every test here spawns node processes
@@ -180,8 +188,10 @@ def test_clock_names_a_silent_participant_after_its_timeout(spawn, tmp_path):
 
 def test_ctrl_c_stops_every_node_and_leaves_a_readable_recording(run_dir):
     """A terminal's Ctrl-C (SIGINT to the whole process group) ends the run cleanly."""
+    # without the tests' own loopback profile (conftest.py): the run's is the one under test
+    env = {k: v for k, v in os.environ.items() if k not in PROFILE_VARIABLES}
     proc = subprocess.Popen([sys.executable, "-m", "cpf_sim.run", "scenarios/paper_auv3.yaml",
-                             "--mode", "distributed", "--out", str(run_dir)],
+                             "--mode", "distributed", "--out", str(run_dir)], env=env,
                             stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
@@ -189,8 +199,11 @@ def test_ctrl_c_stops_every_node_and_leaves_a_readable_recording(run_dir):
             if "t =" in line:
                 break
         time.sleep(2.0)
-        # on one host too, the nodes talk UDP over loopback (cpf_sim.hosts.LocalHosts)
+        # on one host the nodes talk UDP over loopback alone (cpf_sim.hosts.LocalHosts): no
+        # shared memory, and no socket that could send out of another interface (a multicast
+        # group's socket only receives)
         segments = shared_memory_segments(str(run_dir))
+        addresses = udp_addresses(str(run_dir))
         os.killpg(proc.pid, signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
@@ -200,6 +213,8 @@ def test_ctrl_c_stops_every_node_and_leaves_a_readable_recording(run_dir):
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
     assert segments == set(), segments
+    assert "127.0.0.1" in addresses and all(
+        a == "127.0.0.1" or a.startswith("239.") for a in addresses), addresses
     left = subprocess.run(["pgrep", "-f", str(run_dir)], capture_output=True, text=True).stdout
     assert left.split() == [], f"orphaned processes: {left}"
     steps = sum(1 for _ in iter_messages(run_dir / "recording", ["/cpf/step"]))

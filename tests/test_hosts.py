@@ -19,6 +19,7 @@ import pytest
 
 from cpf_sim.hosts import (
     BASE,
+    PROFILE_VARIABLES,
     VETH,
     HostsError,
     NetnsHosts,
@@ -233,8 +234,8 @@ def _start_remote_vehicle(stderr_lines, run_dir: Path, keys: Path, domain: int, 
         if "waiting up to" in line:
             break
     assert namespace is not None, "the run made no host for auv2"
-    env = {**os.environ, "FASTRTPS_DEFAULT_PROFILES_FILE": str(run_dir / "hosts" /
-                                                                "fastdds-auv2.xml")}
+    env = {**os.environ, **{var: str(run_dir / "hosts" / "fastdds-auv2.xml")
+                            for var in PROFILE_VARIABLES}}
     return subprocess.Popen(["ip", "netns", "exec", namespace, str(ROOT / "scripts" /
                              "run_vehicle.sh"), "scenarios/paper_auv3.yaml", "auv2",
                              "--domain-id", str(domain), "--keys", str(keys), *extra],

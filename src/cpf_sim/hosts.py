@@ -41,6 +41,8 @@ _NAME = re.compile(r"^cpf-(\d+)-")
 _CLONE_NEWNET = 0x40000000
 # Fast DDS 2.x reads the first, 3.x the second; set both so that either finds the profile
 PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+# a domain's ports hold 120 participant ids (a port gain of 2 per id in a span of 250)
+MAX_PARTICIPANT_IDS = 120
 
 
 class HostsError(RuntimeError):
@@ -48,7 +50,7 @@ class HostsError(RuntimeError):
 
 
 class LocalHosts:
-    """Every node on this host, over UDP on loopback.
+    """Every node on this host, over UDP on loopback alone.
 
     Not Fast DDS's shared memory: with many node processes on few cores, a listener that is
     not scheduled in time has its port declared dead, and the sender's port recovery
@@ -56,10 +58,23 @@ class LocalHosts:
     vehicles are never discovered (eProsima/Fast-DDS#6485; seen at 64 vehicle processes).
     Loopback UDP costs the paper run the same (README, "Fleets"), and a killed node leaves
     nothing behind in /dev/shm.
+
+    Not multicast either: `lo` has no MULTICAST flag on most machines, so Fast DDS's default
+    discovery went out of the machine's first interface (and came back), where a run once
+    discovered nothing in 60 s. The profile (`fastdds-local.xml`) sends discovery by unicast
+    to 127.0.0.1, at the ports of the first `peer_ids` participants of the domain: the run's
+    processes and as many again for tools that attach (`cpf topic ...`). A run with `--remote`
+    vehicles needs the network, and keeps Fast DDS's default discovery (`profile_dir` None).
     """
 
+    def __init__(self, profile_dir: Path | None = None, processes: int = 0):
+        self.profile = Path(profile_dir) / "fastdds-local.xml" if profile_dir else None
+        self.peer_ids = min(MAX_PARTICIPANT_IDS, 2 * processes + 8)
+
     def env(self, process: str, env: dict) -> dict:
-        return {**env, "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+        if self.profile is None:
+            return {**env, "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+        return {**env, **{var: str(self.profile) for var in PROFILE_VARIABLES}}
 
     def enter(self, process: str):
         return None
@@ -71,6 +86,10 @@ class LocalHosts:
         return {}
 
     def __enter__(self):
+        if self.profile is not None:
+            self.profile.parent.mkdir(parents=True, exist_ok=True)
+            self.profile.write_text(transport_profile("127.0.0.1", ["127.0.0.1"],
+                                                      self.peer_ids))
         return self
 
     def __exit__(self, *exc):
@@ -118,20 +137,22 @@ def sweep_stale_namespaces() -> list[str]:
     return stale
 
 
-def transport_profile(address: str, peers: list[str]) -> str:
+def transport_profile(address: str, peers: list[str], peer_ids: int = 4) -> str:
     """A Fast DDS XML profile: UDPv4 only (no built-in shared-memory transport), sending and
     listening on `address` alone, made the default participant profile; discovery is also
-    sent to `peers` by unicast (multicast across the bridge was lost from ~32 hosts on)."""
+    sent to `peers` by unicast (multicast across the bridge was lost from ~32 hosts on), at
+    the ports of participant ids 0 .. `peer_ids` - 1 on each (Fast DDS's default is 4)."""
     locators = "".join(f"""
           <locator><udpv4><address>{peer}</address></udpv4></locator>""" for peer in peers)
     return f"""<?xml version="1.0" encoding="UTF-8"?>
-<!-- cpf netns host {address}: UDPv4 only, on this host's bridge address (no shared memory) -->
+<!-- cpf host {address}: UDPv4 only, on this address alone (no shared memory) -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
       <transport_descriptor>
         <transport_id>cpf_udp</transport_id>
         <type>UDPv4</type>
+        <maxInitialPeersRange>{peer_ids}</maxInitialPeersRange>
         <interfaceWhiteList>
           <address>{address}</address>
         </interfaceWhiteList>
@@ -307,10 +328,12 @@ def _batches(work: dict[str | None, list[str]]) -> None:
         raise HostsError(errors[0])
 
 
-def make_hosts(kind: str, vehicles: list[str], profile_dir: Path) -> LocalHosts | NetnsHosts:
-    """The hosts of a run: "local" (one host), or "netns" (BASE plus one per vehicle)."""
+def make_hosts(kind: str, vehicles: list[str], profile_dir: Path, processes: int = 0,
+               remote: bool = False) -> LocalHosts | NetnsHosts:
+    """The hosts of a run: "local" (one host: its `processes` on loopback, or on the network
+    when vehicles join from elsewhere, `remote`), or "netns" (BASE plus one per vehicle)."""
     if kind == "netns":
         return NetnsHosts([BASE, *vehicles], profile_dir)
     if kind != "local":
         raise ValueError(f"hosts {kind!r}: expected 'local' or 'netns'")
-    return LocalHosts()
+    return LocalHosts(None if remote else profile_dir, processes)
