@@ -24,6 +24,11 @@ HANGING = textwrap.dedent("""
 """)
 
 
+# the stand-in may take long to print its first line on a loaded machine; after it, the
+# patched bounds of 1 s apply
+STARTS = (60.0, 0.0)
+
+
 @pytest.fixture
 def launch():
     launch = Launch()
@@ -40,7 +45,7 @@ def test_a_base_process_that_hangs_after_the_end_keeps_the_status_it_reported(
     monkeypatch.setattr(distributed, "END_GRACE_S", 1.0)
     base = start_base(launch, tmp_path, "progress 0 0.0 0 nan", "progress 9 0.5 4 nan", "end 0")
     seen, log = [], io.StringIO()
-    code = _follow_clock(base, launch, lambda *a: seen.append(a), log)
+    code = _follow_clock(base, launch, lambda *a: seen.append(a), log, STARTS)
     assert code == 0
     assert seen == [(0, 0.0, 0, None), (9, 0.5, 4, None)]
     assert "did not exit within 1 s of the run's end" in log.getvalue()
@@ -54,11 +59,11 @@ def test_a_base_process_that_falls_silent_mid_run_fails_the_run(launch, tmp_path
     base = start_base(launch, tmp_path, "progress 0 0.0 0 nan", "alive")
     with pytest.raises(RunFailed, match=r"printed nothing for 1 s: it hangs; its log .*base"
                                         r"\.log\) ends:\n.*most recent call first"):
-        _follow_clock(base, launch, None, io.StringIO())
+        _follow_clock(base, launch, None, io.StringIO(), STARTS)
     assert base.popen.poll() is not None and launch.killed == ["base"]
 
 
 def test_an_aborted_end_keeps_its_status_too(launch, tmp_path, monkeypatch):
     monkeypatch.setattr(distributed, "END_GRACE_S", 1.0)
     base = start_base(launch, tmp_path, "end 3")
-    assert _follow_clock(base, launch, None, io.StringIO()) == 3
+    assert _follow_clock(base, launch, None, io.StringIO(), STARTS) == 3
