@@ -32,20 +32,21 @@ def stop(procs, sig: int = signal.SIGINT, grace: float = 5.0) -> None:
 def sweep(marker: str) -> None:
     """Kill every process whose command line mentions `marker` (a test's run folder): the
     launcher's nodes run in process groups of their own, so a killed launcher leaves them."""
+    for pid in pids_of(marker):
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+
+
+def pids_of(marker: str) -> list[int]:
+    """The processes, other than this one, whose command line mentions `marker`."""
     out = subprocess.run(["pgrep", "-f", marker], capture_output=True, text=True).stdout
-    for pid in out.split():
-        if int(pid) != os.getpid():
-            try:
-                os.kill(int(pid), signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+    return [int(pid) for pid in out.split() if int(pid) != os.getpid()]
 
 
 def shared_memory_segments(marker: str) -> set[str]:
     """The Fast DDS shared-memory files mapped by the processes running `marker`."""
     found = set()
-    pids = subprocess.run(["pgrep", "-f", marker], capture_output=True, text=True).stdout
-    for pid in pids.split():
+    for pid in pids_of(marker):
         try:
             maps = Path(f"/proc/{pid}/maps").read_text()
         except OSError:
@@ -57,10 +58,9 @@ def shared_memory_segments(marker: str) -> set[str]:
 def udp_addresses(marker: str) -> set[str]:
     """The local addresses of the UDP sockets of the processes running `marker`."""
     found = set()
-    pids = subprocess.run(["pgrep", "-f", marker], capture_output=True, text=True).stdout
-    for pid in pids.split():
+    for pid in pids_of(marker):
         with contextlib.suppress(psutil.Error):
-            found |= {c.laddr.ip for c in psutil.Process(int(pid)).net_connections("udp")}
+            found |= {c.laddr.ip for c in psutil.Process(pid).net_connections("udp")}
     return found
 
 
@@ -101,12 +101,9 @@ def run_launcher(args: list[str], *, timeout: float, cwd) -> subprocess.Complete
     try:
         out, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
-        family = _family(proc.pid)
-        for sig in (signal.SIGUSR1, signal.SIGKILL):
-            for p in family:
-                with contextlib.suppress(psutil.NoSuchProcess):
-                    p.send_signal(sig)
-            time.sleep(1.0)                   # for the stacks to be written
+        for p in ask_for_stacks(proc.pid):
+            with contextlib.suppress(psutil.NoSuchProcess):
+                p.kill()
         out, err = proc.communicate()
         logs = Path(args[args.index("--out") + 1]) / "logs" if "--out" in args else None
         quoted = "".join(f"\n--- {log.name}\n" + log.read_text(errors="replace")[-6000:]
@@ -116,10 +113,16 @@ def run_launcher(args: list[str], *, timeout: float, cwd) -> subprocess.Complete
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
 
-def _family(pid: int) -> list[psutil.Process]:
-    """A process and all its descendants (those still there)."""
+def ask_for_stacks(pid: int, settle: float = 1.0) -> list[psutil.Process]:
+    """SIGUSR1 to a launcher and all its descendants: each writes every thread's stack (the
+    launcher to its stderr, a node to its log) and goes on; returns them, after `settle` s."""
     try:
         parent = psutil.Process(pid)
-        return [parent, *parent.children(recursive=True)]
+        family = [parent, *parent.children(recursive=True)]
     except psutil.NoSuchProcess:
         return []
+    for p in family:
+        with contextlib.suppress(psutil.NoSuchProcess):
+            p.send_signal(signal.SIGUSR1)
+    time.sleep(settle)
+    return family

@@ -29,7 +29,7 @@ from cpf_sim.domain import LOCK_DIR
 from cpf_sim.runner import run_inprocess
 from cpf_sim.scenario import load_scenario
 from cpf_sim.series import RunSeries
-from processes import stop, sweep
+from processes import ask_for_stacks, pids_of, stop, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = "scenarios/paper_auv3.yaml"
@@ -52,10 +52,9 @@ def run_dir(tmp_path):
     sweep(str(out))
 
 
-def alive(run_dir: Path) -> list[str]:
+def alive(run_dir: Path) -> list[int]:
     """The processes whose command line names the run folder (nodes and launcher)."""
-    out = subprocess.run(["pgrep", "-f", str(run_dir)], capture_output=True, text=True).stdout
-    return [p for p in out.split() if int(p) != os.getpid()]
+    return pids_of(str(run_dir))
 
 
 class Launch:
@@ -65,9 +64,8 @@ class Launch:
     def __init__(self, args: list[str], run_dir: Path, python_flags: tuple[str, ...] = ()):
         self.proc = subprocess.Popen(
             [sys.executable, *python_flags, "-m", "cpf_sim.run", *args, "--out", str(run_dir)],
-            cwd=ROOT,
-            env={**os.environ, "PYTHONFAULTHANDLER": "1"},
-            stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, start_new_session=True,
+            cwd=ROOT, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
+            start_new_session=True,
             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         self.lines: list[str] = []
         self.reader = threading.Thread(target=self._read, daemon=True)
@@ -105,8 +103,8 @@ class Launch:
         try:
             self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
-            # where it hangs: faulthandler (PYTHONFAULTHANDLER) prints every thread's stack
-            self.proc.send_signal(signal.SIGABRT)
+            ask_for_stacks(self.proc.pid)      # where it hangs: into stderr and the logs
+            stop([self.proc])
             self.reader.join(timeout=10)
             pytest.fail(f"no exit within {timeout:g} s; stderr ends: "
                         + "\n".join(self.lines[-60:]))

@@ -203,8 +203,8 @@ def run_distributed(scenario: Scenario, out: Path, progress=None, *, mode: str =
     with RunKeys(scenario.names, keys_file) as keys, \
             allocate_domain(domain_id, exact=domain_id is not None) as lease, \
             make_hosts(hosts, scenario.names, out / "hosts", remote=bool(remote),
-                       processes=2 + -(-(len(scenario.names) - len(remote))
-                                       // vehicles_per_process)) as places:
+                       processes=2 + math.ceil((len(scenario.names) - len(remote))
+                                               / vehicles_per_process)) as places:
         env = lease.env()
         env["PYTHONUNBUFFERED"] = "1"
         print(f"[cpf] ROS_DOMAIN_ID={lease.domain_id} (attach with: scripts/cpf topic list "
