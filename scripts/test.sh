@@ -4,7 +4,7 @@
 # docs/architecture.md), vulture (dead code; paths and confidence in pyproject.toml), then pytest.
 #   scripts/test.sh                       the whole suite, in two pytest workers (pytest-xdist)
 #   scripts/test.sh [PYTEST ARGS...]      e.g. scripts/test.sh -k msgs -x (one process)
-#   scripts/test.sh tests/test_msgs.py    those files only
+#   scripts/test.sh tests/test_msgs.py    those files only (or FILE::TEST, one test)
 #   scripts/test.sh -m "not ros"          the unit tests only (no ROS node processes)
 # Environment: CPF_VENV (default <checkout>/.venv), PYTHON (for a new venv).
 set -euo pipefail
@@ -21,7 +21,7 @@ contracts="$("$VENV/bin/lint-imports" --no-cache 2>&1)" || { echo "$contracts"; 
 # argument, runs in two workers, a test file to each at a time (most of its time is spent
 # waiting for runs, not computing)
 where=(tests)
-for arg in "$@"; do [ -e "$arg" ] && where=() && break; done
+for arg in "$@"; do [ -e "${arg%%::*}" ] && where=() && break; done
 [ $# -eq 0 ] && where+=(-n 2 --dist loadfile)
 # The program starts with INT and TERM ignored: an ignored signal stays ignored across exec and
 # Python then installs no handler of its own, so an interrupt while the interpreter starts is
