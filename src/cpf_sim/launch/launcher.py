@@ -75,8 +75,7 @@ def run_distributed(scenario: Scenario, out: Path, options: RunOptions, progress
             allocate_domain(options.domain_id, exact=options.domain_id is not None) as lease, \
             make_hosts(options.hosts, scenario.names, out / "hosts", remote=bool(options.remote),
                        processes=2 + (options.view is not None)
-                       + math.ceil(started_here / options.per_process(started_here))
-                       ) as places:
+                       + _vehicle_processes(options, started_here)) as places:
         env = lease.env()
         env["PYTHONUNBUFFERED"] = "1"
         print(f"[cpf] ROS_DOMAIN_ID={lease.domain_id} (attach with: scripts/cpf topic list "
@@ -92,7 +91,8 @@ def run_distributed(scenario: Scenario, out: Path, options: RunOptions, progress
             if options.view is not None:
                 _start_viewer(launch, files, options, log)
             clock = launch.start("base", files.args(            # the clock and the relay
-                _base_module(options), *_clock_parameters(options), keys_fd=(fd := keys.fd())),
+                _base_module(options), *_clock_parameters(options, started_here),
+                keys_fd=(fd := keys.fd())),
                 stdout=subprocess.PIPE, fds=(fd,))
             # silent at most while it starts, or paces a real-time step, and CLOCK_SILENCE_S
             pauses = (options.join_timeout, options.step_pause_s(scenario.dt))
@@ -117,8 +117,15 @@ def _async_parameters(options: RunOptions) -> list[str]:
             *(["-p", "use_sim_time:=true"] if options.time is TimeSource.SIM else [])]
 
 
-def _clock_parameters(options: RunOptions) -> list[str]:
-    """The ROS parameters of the base process's clock (`cpf_sim.ros.clock`)."""
+def _vehicle_processes(options: RunOptions, started_here: int) -> int:
+    """The vehicle processes this host starts for `started_here` vehicles."""
+    return math.ceil(started_here / options.per_process(started_here)) if started_here else 0
+
+
+def _clock_parameters(options: RunOptions, started_here: int) -> list[str]:
+    """The ROS parameters of the base process's clock (`cpf_sim.ros.clock`): a lockstep
+    clock waits for one Step reader per vehicle process (a remote vehicle is one)."""
+    processes = _vehicle_processes(options, started_here) + len(options.remote)
     if options.clock is ClockMode.ASYNC:
         return ["-p", f"rate:={float(options.rate)}", *_async_parameters(options),
                 "-p", f"timeout:={float(options.step_timeout)}",
@@ -128,7 +135,8 @@ def _clock_parameters(options: RunOptions) -> list[str]:
             "-p", f"timeout:={float(options.step_timeout)}",
             "-p", f"startup_timeout:={float(options.join_timeout)}",
             "-p", f"stop_on_divergence:={str(options.stop_on_divergence).lower()}",
-            "-p", f"recorder:={str(options.record).lower()}"]
+            "-p", f"recorder:={str(options.record).lower()}",
+            "-p", f"vehicle_processes:={processes}"]
 
 
 def _stop_all(launch: Launch, places: LocalHosts | NetnsHosts, log) -> None:

@@ -13,32 +13,19 @@ from __future__ import annotations
 
 import sys
 
-from rclpy.parameter import Parameter
-
 from cpf_coordination.config import ConfigError
 from cpf_vehicle.ros.async_vehicle_node import AsyncVehicleNode
 
-from .participant import RunEnd
 from .runtime import Process, run_process
-from .vehicle import load_setup, simulated_plant, vehicle_gate, vehicle_names
+from .vehicle import load_setup, node_names, vehicle_names, vehicle_process
 
 __all__ = ["make_async_vehicles", "main"]
 
 
-def _async_vehicle_node(name: str | None) -> AsyncVehicleNode:
-    kwargs = {} if name is None else {
-        "namespace": f"/{name}", "parameter_overrides": [Parameter("vehicle", value=name)]}
-    node = AsyncVehicleNode(load_setup, **kwargs)
-    vehicle_gate(node)
-    return node
-
-
 def make_async_vehicles(names: list[str]) -> Process:
-    nodes = [_async_vehicle_node(n) for n in names] if names else [_async_vehicle_node(None)]
-    plants = [simulated_plant(v, timer=True) for v in nodes if v.plant is not None]
-    first = nodes[0]
-    return Process([*nodes, *plants], RunEnd(first, first.trust, first.setup.last_step,
-                                 first.vehicle).exit_status)
+    """The async vehicles `names` (none: the single-vehicle form), each on its own timer."""
+    return vehicle_process([AsyncVehicleNode(load_setup, **node_names(n))
+                            for n in names or [None]], timer=True)
 
 
 def main(argv=None) -> int:

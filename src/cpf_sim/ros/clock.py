@@ -57,8 +57,11 @@ class ClockNode(Node):
         self.waiting_for = set(self.vehicles) | set(self.stepping)
         if self.declare_parameter("recorder", True).value:
             self.waiting_for.add(topics.RECORDER)
-        # Step readers: the vehicles (or barrier participants) and the recorder; not the relay
-        self.step_readers = len(self.vehicles) + (topics.RECORDER in self.waiting_for)
+        # Step readers: one per vehicle process (a process of several vehicles reads Step
+        # once, `StepSubscription`; 0: one per vehicle or barrier participant) and the
+        # recorder; not the relay
+        processes = self.declare_parameter("vehicle_processes", 0).value or len(self.vehicles)
+        self.step_readers = processes + (topics.RECORDER in self.waiting_for)
         self.relay_stats: bytes | None = None      # the last RelayStats (decoded if needed)
         self.ready: set[str] = set()
         self.instances: dict[str, int] = {}       # participant: its ready announcer's instance

@@ -25,7 +25,7 @@ from rclpy.utilities import remove_ros_args
 from cpf_coordination.config import ConfigError
 from cpf_sim.keys.key_file import read_keys
 from cpf_sim.scenario.definition import Scenario, load_run_scenario
-from cpf_vehicle.ros.vehicle_node import VehicleNode, VehicleSetup
+from cpf_vehicle.ros.vehicle_node import VehicleNode, VehicleNodeBase, VehicleSetup
 
 from .participant import ReadinessGate, Requirement, RunEnd
 from .plant import PlantNode, load_plant
@@ -58,17 +58,14 @@ def load_setup(scenario_file: str, base_dir: str, vehicle: str,
                         last_step=scenario.n_steps - 1, keys=keys, desired_path=points)
 
 
-def _vehicle_node(name: str | None) -> VehicleNode:
-    """A vehicle node with its readiness gate: `name` None takes the vehicle and namespace
-    from the process's own arguments (`-p vehicle:=`, `-r __ns:=`)."""
-    kwargs = {} if name is None else {
+def node_names(name: str | None) -> dict:
+    """A vehicle node's name arguments: its namespace and `vehicle` parameter, or none for
+    `name` None (the process's own arguments give them: `-p vehicle:=`, `-r __ns:=`)."""
+    return {} if name is None else {
         "namespace": f"/{name}", "parameter_overrides": [Parameter("vehicle", value=name)]}
-    node = VehicleNode(load_setup, **kwargs)
-    vehicle_gate(node)
-    return node
 
 
-def vehicle_gate(node: VehicleNode, *more: Requirement) -> ReadinessGate:
+def vehicle_gate(node: VehicleNodeBase, *more: Requirement) -> ReadinessGate:
     """The vehicle's readiness announcement: its node's own requirements, and `more`; it
     stops once the vehicle has stepped or holds a step."""
     return ReadinessGate(node, node.vehicle, [*(Requirement(*r) for r in node.needed), *more],
@@ -81,7 +78,7 @@ def vehicle_names(argv: list[str]) -> list[str]:
     return remove_ros_args(argv)[1:]
 
 
-def simulated_plant(node: VehicleNode, *, timer: bool = False) -> PlantNode:
+def simulated_plant(node: VehicleNodeBase, *, timer: bool = False) -> PlantNode:
     """The plant node of a vehicle with an external plant, in the vehicle's process and
     namespace: the stand-in for its simulator or robot (`cpf_sim.ros.plant`); on its own
     timer (`timer`) in an async run."""
@@ -91,13 +88,24 @@ def simulated_plant(node: VehicleNode, *, timer: bool = False) -> PlantNode:
                      timer=timer, namespace=f"/{node.vehicle}")
 
 
-def make_vehicles(names: list[str]) -> Process:
-    vehicles = [_vehicle_node(name) for name in names] if names else [_vehicle_node(None)]
-    plants = [simulated_plant(v) for v in vehicles if v.plant is not None]
-    # one RunEnd per process: every node ends on the same latched RunControl
-    first = vehicles[0]
-    return Process([*vehicles, *plants], RunEnd(first, first.trust, first.setup.last_step,
+def vehicle_process(nodes: list, *, timer: bool = False) -> Process:
+    """The process of these vehicle nodes (of either clock): each with its readiness gate,
+    a plant node for each with an external plant (on its own timer: `timer`), and one
+    RunEnd, as every node ends on the same latched RunControl."""
+    for node in nodes:
+        vehicle_gate(node)
+    plants = [simulated_plant(v, timer=timer) for v in nodes if v.plant is not None]
+    first = nodes[0]
+    return Process([*nodes, *plants], RunEnd(first, first.trust, first.setup.last_step,
                                                 first.vehicle).exit_status)
+
+
+def make_vehicles(names: list[str]) -> Process:
+    """The lockstep vehicles `names` (none: the single-vehicle form), on the first one's
+    Step reader (`StepSubscription`)."""
+    first = VehicleNode(load_setup, **node_names(names[0] if names else None))
+    return vehicle_process([first, *(VehicleNode(load_setup, first.steps, **node_names(n))
+                                     for n in names[1:])])
 
 
 def main(argv=None) -> int:

@@ -17,78 +17,35 @@ from __future__ import annotations
 
 import copy
 
-from cpf_msgs.msg import CoordinationPacket, Delivery, Step, VehicleStatus
-from nav_msgs.msg import Odometry, Path
-from rclpy.node import Node
+from cpf_msgs.msg import Delivery, Step
+from nav_msgs.msg import Odometry
 from rclpy.serialization import serialize_message
 
 from cpf_msgs_py import topics
-from cpf_msgs_py.convert import (
-    odometry_from_status,
-    packet_to_msg,
-    path_msg,
-    status_to_msg,
-    time_msg,
-)
-from cpf_msgs_py.signing import BASE, Trust
+from cpf_msgs_py.convert import odometry_from_status, packet_to_msg, status_to_msg, time_msg
+from cpf_msgs_py.signing import BASE
 from cpf_vehicle.schedule import StepSchedule
 
 from .inbox import lockstep_step
 from .own_timer import OwnTimer
-from .plant_link import PlantLink
-from .vehicle_node import SetupLoader
+from .vehicle_node import SetupLoader, VehicleNodeBase
 
 __all__ = ["AsyncVehicleNode"]
 
 
-class AsyncVehicleNode(Node):
+class AsyncVehicleNode(VehicleNodeBase):
     """One vehicle of an async run, in the namespace of its name (`/<vehicle>/...`)."""
 
     def __init__(self, load_setup: SetupLoader, **node_kwargs):
-        super().__init__("vehicle", start_parameter_services=False, **node_kwargs)
-        file = self.declare_parameter("scenario_file", "").value
-        base_dir = self.declare_parameter("base_dir", "").value
-        self.vehicle = self.declare_parameter("vehicle", "").value
-        keys_file = self.declare_parameter("keys_file", "").value
-        recorder = self.declare_parameter("recorder", True).value
-        odom_period = self.declare_parameter("odom_period", 0.1).value
-        setup = self.setup = load_setup(file, base_dir, self.vehicle, keys_file)
-        self.runtime, self.dt = setup.runtime, setup.dt
-        self.trust = Trust(setup.keys, setup.names)
-        self.inbox_topic = topics.inbox_topic(self.vehicle)
-        self.odom_every = max(1, round(odom_period / self.dt))
-        self.step_bytes = topics.step_bytes_max(setup.names)
-        self.done = -1                  # the last step run
+        super().__init__(load_setup, asynchronous=True, **node_kwargs)
         self.pending: Step | None = None    # the start, once received
         self.timer: OwnTimer | None = None
         self.held: list = []            # delivered messages not yet applied
         self.delivered = -1             # the relay's last Delivery sequence number
-
-        lockstep = topics.lockstep_qos()
-        self.packets_pub = self.create_publisher(CoordinationPacket,
-                                                 topics.packets_topic(self.vehicle), lockstep)
-        self.status_pub = self.create_publisher(VehicleStatus, topics.status_topic(self.vehicle),
-                                                lockstep)
-        # an external plant publishes the odometry (the vehicle reads it); else the vehicle
-        self.plant = (PlantLink(self, self.runtime, self.vehicle, self.on_odometry,
-                                asynchronous=True)
-                      if self.runtime.external is not None else None)
-        self.odom_pub = (self.create_publisher(Odometry, topics.odom_topic(self.vehicle),
-                                               topics.viewer_qos()) if self.plant is None else None)
-        self.path_pub = self.create_publisher(Path, topics.path_topic(self.vehicle),
-                                              topics.latched_qos())
-        self.step_sub = self.create_subscription(Step, topics.STEP, self.on_start, lockstep,
-                                                 raw=True)
-        self.inbox_sub = self.create_subscription(Delivery, self.inbox_topic,
-                                                  self.on_delivery, lockstep, raw=True)
-        self.path_pub.publish(path_msg(setup.desired_path, 0.0))
+        self.step_sub = self.create_subscription(Step, topics.STEP, self.on_start,
+                                                 topics.lockstep_qos(), raw=True)
         self.warm_up()
-        self.readers = 1 + int(recorder)
-        self.needed = [("packet readers", self.packets_pub.get_subscription_count, self.readers),
-                       ("status readers", self.status_pub.get_subscription_count, self.readers),
-                       (f"a {topics.STEP} writer", self.step_sub.get_publisher_count, 1),
-                       ("an inbox writer", self.inbox_sub.get_publisher_count, 1),
-                       *(self.plant.needed if self.plant is not None else ())]
+        self.needed = self.endpoints(self.step_sub)
 
     def warm_up(self) -> None:
         """A throwaway copy steps once and its messages are built, tagged and serialized, so
@@ -96,13 +53,10 @@ class AsyncVehicleNode(Node):
         second of CPU, then ~0.1 s: the first steps of a run would start late)."""
         sent, status = copy.deepcopy(self.runtime).step(0, [])
         msg = status_to_msg(status, self.vehicle)
-        self.trust.seal(msg, topics.status_topic(self.vehicle), self.vehicle)   # serializes
+        self.trust.seal(msg, self.status_topic, self.vehicle)   # serializes
         serialize_message(odometry_from_status(status, self.vehicle))
         for p in sent:
             serialize_message(packet_to_msg(p, 0))
-
-    def reject(self, reason: str) -> None:
-        self.runtime.logic.reject(reason)
 
     def on_start(self, data: bytes) -> None:
         if len(data) > self.step_bytes:
@@ -143,13 +97,9 @@ class AsyncVehicleNode(Node):
         sent, status = lockstep_step(self.runtime, k, due, len(self.setup.names))
         if self.plant is not None:
             self.plant.publish(started)
-        for p in sent:
-            m = packet_to_msg(p, k)
-            self.trust.sign_packet(m, p, self.vehicle)
-            self.packets_pub.publish(m)
+        self.publish_packets(sent, k)
         msg = status_to_msg(status, self.vehicle)
         msg.header.stamp = time_msg(started)          # when it ran, in ROS time
-        self.status_pub.publish(self.trust.seal(msg, topics.status_topic(self.vehicle),
-                                                self.vehicle))
+        self.status_pub.publish(self.trust.seal(msg, self.status_topic, self.vehicle))
         if self.odom_pub is not None and k % self.odom_every == 0:
             self.odom_pub.publish(odometry_from_status(status, self.vehicle))

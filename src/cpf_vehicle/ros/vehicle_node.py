@@ -29,7 +29,7 @@ from cpf_vehicle.runtime import VehicleRuntime
 from .inbox import lockstep_step
 from .plant_link import PlantLink
 
-__all__ = ["VehicleSetup", "VehicleNode"]
+__all__ = ["VehicleSetup", "VehicleNodeBase", "StepSubscription", "VehicleNode"]
 
 
 @dataclass(frozen=True)
@@ -48,10 +48,13 @@ class VehicleSetup:
 SetupLoader = Callable[[str, str, str, str], VehicleSetup]
 
 
-class VehicleNode(Node):
-    """One vehicle of a lockstep run, in the namespace of its name (`/<vehicle>/...`)."""
+class VehicleNodeBase(Node):
+    """What the vehicle nodes of both clocks share (this one and the async run's
+    `AsyncVehicleNode`): the run's parameters and setup, the keys, the packets, status,
+    odometry and path writers, the inbox reader, the external plant's link, and the endpoints
+    the readiness gate waits for (`needed`, given the node's Step subscription)."""
 
-    def __init__(self, load_setup: SetupLoader, **node_kwargs):
+    def __init__(self, load_setup: SetupLoader, *, asynchronous: bool, **node_kwargs):
         super().__init__("vehicle", start_parameter_services=False, **node_kwargs)
         file = self.declare_parameter("scenario_file", "").value
         base_dir = self.declare_parameter("base_dir", "").value
@@ -65,41 +68,77 @@ class VehicleNode(Node):
         self.runtime, self.dt = setup.runtime, setup.dt
         self.trust = Trust(setup.keys, setup.names)     # nonce None: a remote vehicle's, until
         self.inbox_topic = topics.inbox_topic(self.vehicle)     # it reads the run's scenario
-        self.odom_every = max(1, round(odom_period / self.dt))
-        self.done = -1                         # the last step run
-        self.step_bytes = topics.step_bytes_max(setup.names)    # a longer Step is junk
-        self.step_reader = StepReader(setup.names, self.vehicle)  # a Step read in place
         self.status_topic = topics.status_topic(self.vehicle)
-        self.pending: StepHead | None = None
-        self.inbox: dict[int, list] = {}
+        self.odom_every = max(1, round(odom_period / self.dt))
+        self.step_bytes = topics.step_bytes_max(setup.names)    # a longer Step is junk
+        self.done = -1                         # the last step run
 
         lockstep = topics.lockstep_qos()
         self.packets_pub = self.create_publisher(CoordinationPacket,
                                                  topics.packets_topic(self.vehicle), lockstep)
-        self.status_pub = self.create_publisher(VehicleStatus, topics.status_topic(self.vehicle),
-                                                lockstep)
+        self.status_pub = self.create_publisher(VehicleStatus, self.status_topic, lockstep)
         # an external plant publishes the odometry (the vehicle reads it); else the vehicle
-        self.plant = (PlantLink(self, self.runtime, self.vehicle, self.on_odometry)
+        self.plant = (PlantLink(self, self.runtime, self.vehicle, self.on_odometry,
+                                asynchronous=asynchronous)
                       if self.runtime.external is not None else None)
         self.odom_pub = (self.create_publisher(Odometry, topics.odom_topic(self.vehicle),
                                                topics.viewer_qos()) if self.plant is None else None)
         self.path_pub = self.create_publisher(Path, topics.path_topic(self.vehicle),
                                               topics.latched_qos())
-        self.step_sub = self.create_subscription(Step, topics.STEP, self.on_step, lockstep,
-                                                 raw=True)
-        self.inbox_sub = self.create_subscription(Delivery, topics.inbox_topic(self.vehicle),
+        self.inbox_sub = self.create_subscription(Delivery, self.inbox_topic,
                                                   self.on_delivery, lockstep, raw=True)
         self.path_pub.publish(path_msg(setup.desired_path, 0.0))
         # relay + recorder read packets and statuses; the clock and the recorder the ready Ack
         self.readers = 1 + int(recorder)
-        self.needed = [("packet readers", self.packets_pub.get_subscription_count, self.readers),
-                       ("status readers", self.status_pub.get_subscription_count, self.readers),
-                       (f"a {topics.STEP} writer", self.step_sub.get_publisher_count, 1),
-                       ("an inbox writer", self.inbox_sub.get_publisher_count, 1),
-                       *(self.plant.needed if self.plant is not None else ())]
+
+    def endpoints(self, step_sub) -> list[tuple]:
+        """What must be matched before the vehicle is ready, `step_sub` reading the Steps."""
+        return [("packet readers", self.packets_pub.get_subscription_count, self.readers),
+                ("status readers", self.status_pub.get_subscription_count, self.readers),
+                (f"a {topics.STEP} writer", step_sub.get_publisher_count, 1),
+                ("an inbox writer", self.inbox_sub.get_publisher_count, 1),
+                *(self.plant.needed if self.plant is not None else ())]
 
     def reject(self, reason: str) -> None:
         self.runtime.logic.reject(reason)
+
+    def publish_packets(self, sent: list, step: int) -> None:
+        """The step's packets, each tagged with the step and signed with the vehicle's key."""
+        for p in sent:
+            m = packet_to_msg(p, step)
+            self.trust.sign_packet(m, p, self.vehicle)
+            self.packets_pub.publish(m)
+
+
+class StepSubscription:
+    """The process's one reader of /cpf/step, which hands each Step's bytes to every vehicle
+    node of the process in turn (`receivers`, their `on_step`): each still checks its own link
+    tag and reads its own inbox count, but the middleware delivers one sample per process
+    instead of one per vehicle, and the clock's writer serves one reader per process."""
+
+    def __init__(self, node: Node):
+        self.receivers: list[Callable[[bytes], None]] = []
+        self.sub = node.create_subscription(Step, topics.STEP, self.on_step,
+                                            topics.lockstep_qos(), raw=True)
+
+    def on_step(self, data: bytes) -> None:
+        for receive in self.receivers:
+            receive(data)
+
+
+class VehicleNode(VehicleNodeBase):
+    """One vehicle of a lockstep run, in the namespace of its name (`/<vehicle>/...`).
+    `steps`: the process's Step reader, made by its first vehicle (None: this one makes it)."""
+
+    def __init__(self, load_setup: SetupLoader, steps: StepSubscription | None = None,
+                 **node_kwargs):
+        super().__init__(load_setup, asynchronous=False, **node_kwargs)
+        self.step_reader = StepReader(self.setup.names, self.vehicle)  # a Step read in place
+        self.pending: StepHead | None = None
+        self.inbox: dict[int, list] = {}
+        self.steps = steps if steps is not None else StepSubscription(self)
+        self.steps.receivers.append(self.on_step)
+        self.needed = self.endpoints(self.steps.sub)
 
     def on_step(self, data: bytes) -> None:
         if len(data) > self.step_bytes:
@@ -143,10 +182,7 @@ class VehicleNode(Node):
         sent, status = lockstep_step(self.runtime, step.step, delivered, len(self.setup.names))
         if self.plant is not None:
             self.plant.publish(step.step * self.dt)
-        for p in sent:
-            m = packet_to_msg(p, step.step)
-            self.trust.sign_packet(m, p, self.vehicle)
-            self.packets_pub.publish(m)
+        self.publish_packets(sent, step.step)
         # step k is done
         self.status_pub.publish(self.trust.seal_cdr(status_to_cdr(status, self.vehicle),
                                                     VehicleStatus, self.status_topic,
