@@ -19,7 +19,9 @@ markdown row:
   sampled (every 0.5 s) before each exited;
 - vs barrier: ms/step over the bare barrier's (the clock and one do-nothing participant per
   vehicle process plus the relay, bench_distributed.bare_barrier); vs in-process likewise.
-This is a benchmark, not a test: it asserts nothing.
+A run that fails is named, and its run folder is kept (moved out of the temporary folder,
+which goes at the end) and its path printed: the nodes' logs in logs/, the command's stderr in
+command.log. This is a benchmark, not a test: it asserts nothing.
 """
 from __future__ import annotations
 
@@ -28,6 +30,7 @@ import json
 import math
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -122,10 +125,23 @@ def distributed(file: Path, t_final: float, workdir: Path, k: str, hosts: str) -
                            capture_output=True, text=True)
     if r.returncode != 0:
         why = [line for line in r.stderr.splitlines() if "failed" in line or "refused" in line]
-        print(f"  the run {' '.join(argv)} failed: {' '.join(why[-2:])}", flush=True)
+        kept = keep_failed(out, r.stderr)
+        print(f"  the run {' '.join(argv)} failed: {' '.join(why[-2:])}\n"
+              f"  its run folder (the nodes' logs in logs/, the command's in command.log) is "
+              f"kept: {kept}", flush=True)
         return None
     return {**json.loads(r.stdout.strip().splitlines()[-1]), "rss": rss.peak,
             "cpu": sum(rss.cpu.values())}
+
+
+def keep_failed(out: Path, stderr: str) -> Path:
+    """A failed run's folder moved out of the benchmark's temporary folder (which goes at the
+    end) to a folder of its own that stays, with the command's stderr beside the nodes' logs."""
+    kept = Path(tempfile.mkdtemp(prefix=f"bench_scale-failed-{out.parent.name}-{out.name}-"))
+    if out.exists():
+        shutil.move(str(out), kept / out.name)
+    (kept / "command.log").write_text(stderr)
+    return kept / out.name if (kept / out.name).exists() else kept
 
 
 def row(scenario, layout: tuple[str, int], hosts, run, barrier, inproc) -> list[str]:
