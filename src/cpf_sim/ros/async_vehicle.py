@@ -13,11 +13,10 @@ from __future__ import annotations
 
 import sys
 
-from cpf_coordination.config import ConfigError
 from cpf_vehicle.ros.async_vehicle_node import AsyncVehicleNode
 
-from .runtime import Process, run_process
-from .vehicle import load_setup, node_names, vehicle_names, vehicle_process
+from .runtime import Process
+from .vehicle import load_setup, node_names, run_vehicles, vehicle_process
 
 __all__ = ["make_async_vehicles", "main"]
 
@@ -29,10 +28,7 @@ def make_async_vehicles(names: list[str]) -> Process:
 
 
 def main(argv=None) -> int:
-    argv = list(sys.argv if argv is None else argv)
-    names = vehicle_names(argv)
-    return run_process(lambda: make_async_vehicles(names), label="vehicle", argv=argv,
-                       refused=(ConfigError,))
+    return run_vehicles(make_async_vehicles, argv)
 
 
 if __name__ == "__main__":

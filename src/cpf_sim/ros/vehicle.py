@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import sys
 from functools import lru_cache
+from typing import Callable
 
 import numpy as np
 from rclpy.parameter import Parameter
@@ -108,11 +109,16 @@ def make_vehicles(names: list[str]) -> Process:
                                      for n in names[1:])])
 
 
-def main(argv=None) -> int:
+def run_vehicles(make: Callable[[list[str]], Process], argv=None) -> int:
+    """The `main` of a vehicle process of either clock: `make` its vehicles, named on the
+    command line."""
     argv = list(sys.argv if argv is None else argv)
     names = vehicle_names(argv)
-    return run_process(lambda: make_vehicles(names), label="vehicle", argv=argv,
-                       refused=(ConfigError,))
+    return run_process(lambda: make(names), label="vehicle", argv=argv, refused=(ConfigError,))
+
+
+def main(argv=None) -> int:
+    return run_vehicles(make_vehicles, argv)
 
 
 if __name__ == "__main__":

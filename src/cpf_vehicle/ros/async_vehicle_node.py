@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import copy
 
-from cpf_msgs.msg import Delivery, Step
+from cpf_msgs.msg import Step
 from nav_msgs.msg import Odometry
 from rclpy.serialization import serialize_message
 
@@ -75,11 +75,9 @@ class AsyncVehicleNode(VehicleNodeBase):
         self.plant.receive(msg)
 
     def on_delivery(self, data: bytes) -> None:
-        msg, reason = self.trust.open(data, Delivery, self.inbox_topic, BASE, self.vehicle)
-        if reason:
-            return self.reject(reason)
-        if msg.vehicle != self.vehicle:
-            return self.reject("misaddressed_delivery")
+        msg = self.open_delivery(data)
+        if msg is None:
+            return None
         if msg.step <= self.delivered:
             return self.reject("stale_delivery")
         self.delivered = msg.step

@@ -102,6 +102,16 @@ class VehicleNodeBase(Node):
     def reject(self, reason: str) -> None:
         self.runtime.logic.reject(reason)
 
+    def open_delivery(self, data: bytes):
+        """The Delivery of `data` if it is the base's, for this vehicle; else None, refused
+        and counted."""
+        msg, reason = self.trust.open(data, Delivery, self.inbox_topic, BASE, self.vehicle)
+        if reason:
+            return self.reject(reason)
+        if msg.vehicle != self.vehicle:
+            return self.reject("misaddressed_delivery")
+        return msg
+
     def publish_packets(self, sent: list, step: int) -> None:
         """The step's packets, each tagged with the step and signed with the vehicle's key."""
         for p in sent:
@@ -156,11 +166,9 @@ class VehicleNode(VehicleNodeBase):
         self.try_step()
 
     def on_delivery(self, data: bytes) -> None:
-        msg, reason = self.trust.open(data, Delivery, self.inbox_topic, BASE, self.vehicle)
-        if reason:
-            return self.reject(reason)
-        if msg.vehicle != self.vehicle:
-            return self.reject("misaddressed_delivery")
+        msg = self.open_delivery(data)
+        if msg is None:
+            return None
         if msg.step in self.inbox or msg.step <= self.done \
                 or msg.step > min(self.done + 1, self.setup.last_step):
             return self.reject("stale_delivery")
