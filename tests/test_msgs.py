@@ -27,6 +27,7 @@ from cpf_msgs_py.schema import (  # noqa: E402
 )
 from cpf_msgs_py.status_cdr import (  # noqa: E402
     odometry_to_cdr,
+    path_to_cdr,
     status_from_cdr,
     status_head,
     status_to_cdr,
@@ -215,6 +216,10 @@ def test_odometry_and_path():
         assert deserialize_message(odometry_to_cdr(s, name, frame), Odometry) == o
 
     pts = np.array([[0.0, 1.0, 2.0], [3.0, 4.0, 5.5], [-1.0, 0.0, 1e-3]])
+    from nav_msgs.msg import Path
+    for frame, t, n in [("world", 2.5, 3), ("", 0.0, 1), ("mapé", 7.25, 2), ("ab", 1e-9, 0)]:
+        assert deserialize_message(path_to_cdr(pts[:n], t, frame), Path) == \
+            convert.path_msg(pts[:n], t, frame), (frame, t, n)
     path = convert.path_msg(pts, 2.5)
     assert type(path).__name__ == "Path" and path.header.frame_id == "world"
     assert (path.header.stamp.sec, path.header.stamp.nanosec) == (2, 500_000_000)

@@ -3,7 +3,7 @@ generated message class: `status_from_cdr(data, dt)` -> (name, the fields of
 `cpf_vehicle.status.VehicleStatus`), equal to `status_fields(deserialize_message(...), dt)`;
 `status_head(data)` reads only its fixed-size head, for the relay and the recorder; and
 `status_to_cdr(status, name)` writes one, which decodes as `status_to_msg(status, name)`,
-and `odometry_to_cdr` the vehicle's nav_msgs/Odometry likewise.
+and `odometry_to_cdr` and `path_to_cdr` the vehicle's nav_msgs/Odometry and Path likewise.
 
 Why: rebuilding a run reads every status of every step (32 vehicles x 400 steps = 12 800),
 and the generated class's constructor and field setters took ~2/3 of the run folder's
@@ -25,7 +25,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["status_from_cdr", "status_head", "status_to_cdr", "odometry_to_cdr", "StatusHead"]
+__all__ = ["status_from_cdr", "status_head", "status_to_cdr", "odometry_to_cdr", "path_to_cdr",
+           "StatusHead"]
 
 _STAMP = struct.Struct("<iI")
 _U32 = struct.Struct("<I")
@@ -237,3 +238,27 @@ def odometry_to_cdr(status: Any, name: str, frame_id: str = "world") -> bytes:
         *map(float, status.position), x, y, z, w, *_ZERO_COVARIANCE,
         *map(float, status.linear_velocity), *map(float, status.angular_velocity),
         *_ZERO_COVARIANCE)
+
+
+_POSE = struct.Struct("<7d")                 # position x y z, orientation x y z w
+
+
+def path_to_cdr(points: Any, t: float, frame_id: str = "world") -> bytes:
+    """The little-endian CDR of `convert.path_msg(points, t, frame_id)`: (N, 3) points, every
+    pose stamped `t`, orientation identity; written without the generated class (a vehicle
+    sends one at its start: building 400 PoseStamped through it took ~3 ms of CPU a vehicle,
+    a tenth of a second for a process of 32)."""
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"path_to_cdr expects an (N, 3) array of points, got shape {pts.shape}")
+    if not math.isfinite(t):
+        raise ValueError(f"cannot stamp a non-finite time {t!r}")
+    sec, ns = _stamp(float(t))
+    frame = frame_id.encode("utf-8") + b"\0"
+    header = struct.pack(f"<iII{len(frame)}s", sec, ns, len(frame), frame)   # at 0, aligned
+    out = bytearray(header)
+    out += bytes(-len(out) % 4) + _U32.pack(len(pts))
+    for x, y, z in pts.tolist():
+        out += bytes(-len(out) % 4) + header
+        out += bytes(-len(out) % 8) + _POSE.pack(x, y, z, 0.0, 0.0, 0.0, 1.0)
+    return _HEADER + bytes(out)

@@ -20,9 +20,9 @@ from rclpy.node import Node
 
 from cpf_coordination.auth import KeySet
 from cpf_msgs_py import topics
-from cpf_msgs_py.convert import packet_to_msg, path_msg
+from cpf_msgs_py.convert import packet_to_msg
 from cpf_msgs_py.signing import BASE, Trust
-from cpf_msgs_py.status_cdr import odometry_to_cdr, status_to_cdr
+from cpf_msgs_py.status_cdr import odometry_to_cdr, path_to_cdr, status_to_cdr
 from cpf_msgs_py.step_cdr import StepHead, StepReader
 from cpf_vehicle.runtime import VehicleRuntime
 
@@ -87,7 +87,7 @@ class VehicleNodeBase(Node):
                                               topics.latched_qos())
         self.inbox_sub = self.create_subscription(Delivery, self.inbox_topic,
                                                   self.on_delivery, lockstep, raw=True)
-        self.path_pub.publish(path_msg(setup.desired_path, 0.0))
+        self.path_pub.publish(path_to_cdr(setup.desired_path, 0.0))
         # relay + recorder read packets and statuses; the clock and the recorder the ready Ack
         self.readers = 1 + int(recorder)
 
