@@ -9,9 +9,11 @@ scenario and joined to it.
 The second form composes several vehicles in one process (`--vehicles-per-process`): each is
 its own node, in its own namespace `/<name>` with its own `vehicle` parameter (a per-node
 override; the process-wide `-p` parameters are the run's, common to all), on one loop. Only
-the process is shared: its topics, readiness announcement and mathematics are each vehicle's
-own, so the run is the same whatever the grouping. A vehicle with `plant: external` gets its
-plant node (`cpf_sim.ros.plant`) in the same process, talking to it over its standard topics.
+the process is shared, and its one Step reader (`StepSubscription`: each vehicle still checks
+its own tag of each Step): its topics, readiness announcement and mathematics are each
+vehicle's own, so the run is the same whatever the grouping. A vehicle with `plant: external`
+gets its plant node (`cpf_sim.ros.plant`) in the same process, talking to it over its standard
+topics.
 """
 from __future__ import annotations
 
