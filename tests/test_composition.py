@@ -1,20 +1,31 @@
 """Several vehicles per process (`--vehicles-per-process K`): each vehicle its own node, in its
-own namespace, on one loop; the run is the in-process run, bit for bit, for every K; a dead
-process of several vehicles is named by its vehicles."""
+own namespace, on one loop, reading Step once for all (each checking its own tag); the run is
+the in-process run, bit for bit, for every K; a dead process of several vehicles is named by
+its vehicles."""
 from pathlib import Path
 
 import numpy as np
 import pytest
+import rclpy
 import yaml
+from cpf_msgs.msg import Step
+from rclpy.parameter import Parameter
 
+from cpf_coordination.auth import KeySet
+from cpf_msgs_py import topics
+from cpf_msgs_py.signing import Trust
 from cpf_sim.inprocess import run_inprocess
+from cpf_sim.keys.key_file import write_keys
 from cpf_sim.recording.reader import iter_messages
 from cpf_sim.results.series import RunSeries
+from cpf_sim.ros.vehicle import load_setup
 from cpf_sim.scenario.definition import load_scenario
 from cpf_sim.scenario.fleet_generator import fleet_scenario
+from cpf_vehicle.ros.vehicle_node import VehicleNode
 from processes import kill_node_of_a_run, run_launcher, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper_auv3.yaml"
 pytestmark = pytest.mark.ros        # every test here spawns node processes
 
 
@@ -73,3 +84,37 @@ def test_a_dead_process_of_several_vehicles_is_named_by_them(tmp_path):
     assert code == 1
     failure = err.split("run failed")[1]
     assert "the process of vehicles auv1, auv2 was killed by SIGKILL" in failure, failure
+
+
+
+def test_a_process_reads_step_once_and_each_vehicle_checks_its_own_tag(ros_domain, tmp_path):
+    """Two vehicles of one process share one Step reader, and a Step whose tag for auv3 is
+    wrong steps auv1 and is refused and counted by auv3."""
+    names = ["auv1", "auv2", "auv3"]
+    base = KeySet.generate(names)
+    keys = write_keys(tmp_path / "keys.json", base)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+
+    def vehicle(name: str, steps=None) -> VehicleNode:
+        return VehicleNode(load_setup, steps, context=context, namespace=f"/{name}",
+                           parameter_overrides=[
+                               Parameter("scenario_file", value=str(PAPER)),
+                               Parameter("vehicle", value=name),
+                               Parameter("keys_file", value=str(keys))])
+    try:
+        first = vehicle("auv1")
+        other = vehicle("auv3", first.steps)
+        assert first.steps.receivers == [first.on_step, other.on_step]
+        assert first.count_subscribers(topics.STEP) == 1
+        nonce = bytes(16)
+        for node in (first, other):
+            node.trust.nonce = nonce          # a key file made ahead holds no nonce
+        step0 = bytearray(Trust(KeySet(base.base, base.vehicles, nonce), names).seal(
+            Step(step=0, t=0.0, vehicles=names, inbox_counts=[0, 0, 0]), topics.STEP))
+        step0[16 + 8 * 2] ^= 1                 # auv3's link tag (the third) made wrong
+        first.steps.on_step(bytes(step0))
+        assert first.done == 0                 # auv1 stepped on it
+        assert other.done == -1 and other.runtime.logic.rejected["bad_mac"] == 1
+    finally:
+        rclpy.shutdown(context=context)
