@@ -116,6 +116,16 @@ def test_time_msg_rounds_to_nearest_ns():
         convert.time_msg(float("nan"))
 
 
+@pytest.mark.parametrize("t", [0.0, 3 * DT, 1.9999999999, -1.7, 399.95, 1e6 + 0.123456789])
+def test_clock_cdr_is_the_serialized_clock_message(t):
+    """The /clock bytes the clock publishes are those of the Clock message of time_msg(t)."""
+    from rosgraph_msgs.msg import Clock
+
+    assert convert.clock_cdr(t) == serialize_message(Clock(clock=convert.time_msg(t)))
+    with pytest.raises(ValueError):
+        convert.clock_cdr(float("inf"))
+
+
 # --- CoordinationPacket ------------------------------------------------------------------------
 
 def test_packet_round_trip_is_exact_and_stamp_comes_from_step():

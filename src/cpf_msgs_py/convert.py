@@ -7,6 +7,7 @@ ROS message classes are imported inside the functions, so the module imports wit
 from __future__ import annotations
 
 import math
+import struct
 from typing import Any
 
 import numpy as np
@@ -14,7 +15,7 @@ import numpy as np
 from cpf_coordination.acoustic.records import FrameRecord
 from cpf_coordination.packets import Kind, Packet
 
-__all__ = ["time_msg", "time_float", "packet_to_msg", "msg_to_packet",
+__all__ = ["time_msg", "clock_cdr", "time_float", "packet_to_msg", "msg_to_packet",
            "status_to_msg", "status_fields", "frame_log_msg",
            "frame_records", "odometry_from_status", "path_msg"]
 
@@ -25,6 +26,22 @@ def time_msg(t: float):
     """Sim time `t` (s) -> builtin_interfaces/Time, rounded to the nearest nanosecond."""
     from builtin_interfaces.msg import Time  # lazy: no ROS at import
 
+    sec, ns = _sec_ns(t)
+    return Time(sec=sec, nanosec=ns)
+
+
+def clock_cdr(t: float) -> bytes:
+    """The rosgraph_msgs/Clock of sim time `t` serialized (little-endian CDR: the header, then
+    `time_msg(t)`'s sec and nanosec), for `Publisher.publish`: the clock publishes one a
+    step, and building the message costs it five times what these bytes do."""
+    return _CLOCK_CDR.pack(_CDR_LE, *_sec_ns(t))
+
+
+_CLOCK_CDR = struct.Struct("<4siI")
+_CDR_LE = b"\x00\x01\x00\x00"          # the encapsulation header of little-endian CDR
+
+
+def _sec_ns(t: float) -> tuple[int, int]:
     t = float(t)
     if not math.isfinite(t):
         raise ValueError(f"cannot stamp a non-finite time {t!r}")
@@ -32,7 +49,7 @@ def time_msg(t: float):
     ns = round((t - sec) * 1e9)   # t - floor(t) is exact in binary floating point
     if ns >= _NS:
         sec, ns = sec + 1, ns - _NS
-    return Time(sec=int(sec), nanosec=int(ns))
+    return int(sec), int(ns)
 
 
 def time_float(msg) -> float:

@@ -14,7 +14,6 @@ aborts it, naming the vehicle. Its lines on stdout are the lockstep clock's
 from __future__ import annotations
 
 import math
-import sys
 import time
 from pathlib import Path
 
@@ -26,7 +25,7 @@ from rosgraph_msgs.msg import Clock
 
 from cpf_coordination.config import ConfigError
 from cpf_msgs_py import topics
-from cpf_msgs_py.convert import time_msg
+from cpf_msgs_py.convert import clock_cdr
 from cpf_msgs_py.signing import BASE, Trust
 from cpf_sim.keys.key_file import read_keys
 from cpf_sim.modes import ExitStatus, TimeSource
@@ -34,7 +33,7 @@ from cpf_sim.scenario.definition import load_run_scenario
 
 from . import clock_lines
 from .async_relay import TICKS_PER_STEP, AsyncRelayNode, steady_clock
-from .clock import HEARTBEAT_S, say
+from .clock import HEARTBEAT_S, end_status, run_status, say
 from .participant import ready_instance
 
 __all__ = ["AsyncClockNode", "TIMES", "START_LEAD_S"]
@@ -97,7 +96,7 @@ class AsyncClockNode(Node):
         if ticks <= self.ticks:
             return
         self.ticks = ticks
-        self.clock_pub.publish(Clock(clock=time_msg(self.ticks * self.tick)))
+        self.clock_pub.publish(clock_cdr(self.ticks * self.tick))
 
     def on_ack(self, data: bytes) -> None:
         msg, sender, reason = self.trust.open_any(data, Ack, topics.ACK,
@@ -159,20 +158,8 @@ class AsyncClockNode(Node):
         self.control_pub.publish(self.trust.seal(self.result, topics.CONTROL))
         say(clock_lines.Progress(max(last, 0), time.monotonic() - self.wall_start,
                                  sum(self.relay.sent.values()), None))
-        say(clock_lines.End(self.status()))
+        say(clock_lines.End(run_status(self.result)))
         self.control_pub.wait_for_all_acked(Duration(seconds=2.0))
 
-    def status(self) -> ExitStatus:
-        return ExitStatus.ABORTED if self.result.state == RunControl.ABORTED \
-            else ExitStatus.DONE
-
     def exit_status(self) -> ExitStatus | None:
-        if self.result is None:
-            return None
-        if self.rejected:
-            reasons = ", ".join(f"{r} {n}" for r, n in sorted(self.rejected.items()))
-            print(f"[clock] refused {sum(self.rejected.values())} control messages "
-                  f"({reasons})", file=sys.stderr, flush=True)
-        if self.result.state == RunControl.ABORTED:
-            print(f"[clock] run aborted: {self.result.reason}", file=sys.stderr, flush=True)
-        return self.status()
+        return end_status(self.result, self.rejected)

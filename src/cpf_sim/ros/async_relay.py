@@ -16,7 +16,7 @@ import itertools
 import time
 from collections import Counter, defaultdict
 
-from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, FrameLog, RelayStats, VehicleStatus
+from cpf_msgs.msg import CoordinationPacket, Delivery, RelayStats, VehicleStatus
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
@@ -31,6 +31,7 @@ from cpf_sim.keys.key_file import read_keys
 from cpf_sim.scenario.definition import load_run_scenario
 
 from .participant import ReadinessGate, Requirement, RunEnd
+from .relay import open_relay_endpoints
 from .runtime import Process
 
 __all__ = ["AsyncRelayNode", "make_async_relay", "steady_clock", "TICKS_PER_STEP"]
@@ -64,21 +65,7 @@ class AsyncRelayNode(Node):
         self.started: float | None = None          # wall time of the first status
         self.last_stats = None
 
-        lockstep = topics.lockstep_qos()
-        self.inbox_pubs = {n: self.create_publisher(Delivery, topics.inbox_topic(n), lockstep)
-                           for n in self.names}
-        self.ack_pub = self.create_publisher(Ack, topics.ACK, lockstep)
-        self.stats_pub = self.create_publisher(RelayStats, topics.RELAY_STATS, lockstep)
-        # a run's topic the recorder waits to match: no frame is ever published on it
-        self.frames_pub = self.create_publisher(FrameLog, topics.RELAY_FRAMES, lockstep)
-        self.packet_subs = [
-            self.create_subscription(CoordinationPacket, topics.packets_topic(n),
-                                     lambda m, n=n: self.on_packet(n, m), lockstep)
-            for n in self.names]
-        self.status_subs = [
-            self.create_subscription(VehicleStatus, topics.status_topic(n),
-                                     lambda m, n=n: self.on_status(n, m), lockstep, raw=True)
-            for n in self.names]
+        open_relay_endpoints(self)
         self.create_timer(self.dt / TICKS_PER_STEP, self.forward)   # on ROS time
         self.create_timer(STATS_PERIOD_S, self.publish_stats, clock=steady_clock())
 

@@ -23,7 +23,7 @@ from rosgraph_msgs.msg import Clock
 
 from cpf_coordination.config import ConfigError
 from cpf_msgs_py import topics
-from cpf_msgs_py.convert import time_msg
+from cpf_msgs_py.convert import clock_cdr
 from cpf_msgs_py.signing import BASE, Trust
 from cpf_sim.keys.key_file import read_keys
 from cpf_sim.modes import ClockMode, ExitStatus
@@ -203,7 +203,7 @@ class ClockNode(Node):
                 time.sleep(delay)   # nothing else is due on this node while it paces
         self.step = k
         self.last_progress = time.monotonic()
-        self.clock_pub.publish(Clock(clock=time_msg(t)))
+        self.clock_pub.publish(clock_cdr(t))
         self.step_pub.publish(self.trust.seal(Step(step=k, t=t, vehicles=self.vehicles,
                                                    inbox_counts=inbox), topics.STEP))
         self.report_progress(k)
@@ -295,27 +295,35 @@ class ClockNode(Node):
     def finish(self, state: int, reason: str):
         self.result = RunControl(state=state, last_step=self.step, reason=reason)
         self.control_pub.publish(self.trust.seal(self.result, topics.CONTROL))
-        say(clock_lines.End(self.status()))      # the launcher: the run has ended, so
+        say(clock_lines.End(run_status(self.result)))   # the launcher: the run has ended, so
         self.control_pub.wait_for_all_acked(Duration(seconds=2.0))   # the process ends soon
-
-    def status(self) -> ExitStatus:
-        """The exit status for the result: ABORTED when the run was aborted, else DONE (also
-        when it stopped at a divergence: the launcher's command says DIVERGED)."""
-        return ExitStatus.ABORTED if self.result.state == RunControl.ABORTED \
-            else ExitStatus.DONE
 
     def exit_status(self) -> ExitStatus | None:
         """DONE when the run completed, ABORTED when it was aborted (the reason on stderr)."""
-        if self.result is None:
-            return None
-        if self.rejected:
-            reasons = ", ".join(f"{r} {n}" for r, n in sorted(self.rejected.items()))
-            print(f"[clock] refused {sum(self.rejected.values())} control messages (not the "
-                  f"base's or a vehicle's for this run, or not valid for it: {reasons})",
-                  file=sys.stderr, flush=True)
-        if self.result.state == RunControl.ABORTED:
-            print(f"[clock] run aborted: {self.result.reason}", file=sys.stderr, flush=True)
-        return self.status()
+        return end_status(self.result, self.rejected,
+                          "not the base's or a vehicle's for this run, or not valid for it: ")
+
+
+def run_status(result: RunControl) -> ExitStatus:
+    """The exit status for a run's result: ABORTED when the run was aborted, else DONE (also
+    when it stopped at a divergence: the launcher's command says DIVERGED)."""
+    return ExitStatus.ABORTED if result.state == RunControl.ABORTED else ExitStatus.DONE
+
+
+def end_status(result: RunControl | None, rejected: dict[str, int],
+               refused: str = "") -> ExitStatus | None:
+    """A clock's exit status (lockstep or async): None while the run goes on, then
+    `run_status`, with the control messages it refused by reason (`refused`: what they were)
+    and an abort's reason on stderr."""
+    if result is None:
+        return None
+    if rejected:
+        reasons = ", ".join(f"{r} {n}" for r, n in sorted(rejected.items()))
+        print(f"[clock] refused {sum(rejected.values())} control messages ({refused}"
+              f"{reasons})", file=sys.stderr, flush=True)
+    if result.state == RunControl.ABORTED:
+        print(f"[clock] run aborted: {result.reason}", file=sys.stderr, flush=True)
+    return run_status(result)
 
 
 def say(line: clock_lines.Line) -> None:

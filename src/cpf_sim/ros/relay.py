@@ -63,20 +63,7 @@ class RelayNode(Node):
         self.closed_at = None          # wall time the last step closed (None: not started)
         self.last_stats = None
 
-        lockstep = topics.lockstep_qos()
-        self.inbox_pubs = {n: self.create_publisher(Delivery, topics.inbox_topic(n), lockstep)
-                           for n in self.names}
-        self.ack_pub = self.create_publisher(Ack, topics.ACK, lockstep)
-        self.stats_pub = self.create_publisher(RelayStats, topics.RELAY_STATS, lockstep)
-        self.frames_pub = self.create_publisher(FrameLog, topics.RELAY_FRAMES, lockstep)
-        self.packet_subs = [
-            self.create_subscription(CoordinationPacket, topics.packets_topic(n),
-                                     lambda m, n=n: self.on_packet(n, m), lockstep)
-            for n in self.names]
-        self.status_subs = [
-            self.create_subscription(VehicleStatus, topics.status_topic(n),
-                                     lambda m, n=n: self.on_status(n, m), lockstep, raw=True)
-            for n in self.names]
+        open_relay_endpoints(self)
         self.create_timer(0.25, self.report_waiting)
 
     def needed(self) -> list[Requirement]:
@@ -237,6 +224,27 @@ class RelayNode(Node):
             missing = [n for n in self.names
                        if n not in acks or self.counts[(k, n)] < acks[n]]
             self.publish_stats(k - 1, missing)
+
+
+def open_relay_endpoints(relay: Node) -> None:
+    """The endpoints of a relay node, lockstep or async (each vehicle's inbox writer and
+    packets and status readers, the Ack, RelayStats and FrameLog writers), as its attributes;
+    its callbacks are `relay.on_packet(vehicle, msg)` and `relay.on_status(vehicle, bytes)`."""
+    lockstep = topics.lockstep_qos()
+    relay.inbox_pubs = {n: relay.create_publisher(Delivery, topics.inbox_topic(n), lockstep)
+                        for n in relay.names}
+    relay.ack_pub = relay.create_publisher(Ack, topics.ACK, lockstep)
+    relay.stats_pub = relay.create_publisher(RelayStats, topics.RELAY_STATS, lockstep)
+    # an async relay publishes no frame on it, but the recorder waits to match a writer
+    relay.frames_pub = relay.create_publisher(FrameLog, topics.RELAY_FRAMES, lockstep)
+    relay.packet_subs = [
+        relay.create_subscription(CoordinationPacket, topics.packets_topic(n),
+                                  lambda m, n=n: relay.on_packet(n, m), lockstep)
+        for n in relay.names]
+    relay.status_subs = [
+        relay.create_subscription(VehicleStatus, topics.status_topic(n),
+                                  lambda m, n=n: relay.on_status(n, m), lockstep, raw=True)
+        for n in relay.names]
 
 
 def make_relay() -> Process:
