@@ -36,6 +36,10 @@ from .runtime import Process, run_process
 
 UNVERIFIED = "unverified"    # the StorageBound kind of the unsigned viewer topics
 ODOMETRY_MAX = 4096          # bytes: an odometry message is ~0.7 KiB; a larger one is no allowance
+# at most one wake-up every GATHER_S s: the run may go RECORDER_WINDOW steps ahead of the
+# recording, so taking a few steps' messages at once delays nothing, and costs a fraction of
+# waking for each (docs/design.md, D3x-recorder)
+GATHER_S = 0.01
 
 
 @dataclass
@@ -325,7 +329,8 @@ def make_recorder() -> Process:
                          sender=BASE, ack_pub=node.ack_pub,
                          ack_readers=lambda: len(node.ack_readers()),
                          started=lambda: node.progress.step >= 0)
-    return Process([node], node.exit_status, on_exit=node.close, extra={"gate": gate})
+    return Process([node], node.exit_status, on_exit=node.close, extra={"gate": gate},
+                   gather_s=GATHER_S)
 
 
 def main(argv=None) -> int:

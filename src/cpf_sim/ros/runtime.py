@@ -39,20 +39,28 @@ class Process:
     exit_status: Callable[[], int | None]      # None while there is work; then the status
     on_exit: Callable[[], None] | None = None  # runs in every case, before the nodes go
     extra: dict = field(default_factory=dict)  # what tests and benchmarks may inspect
+    gather_s: float = 0.0                      # LeanLoop's: at most one wake-up this often
 
 
 class LeanLoop:
     """Runs the subscription and timer callbacks of some nodes, in place of an Executor.
 
     One rcl wait set is kept while the nodes' entities stay the same, and a ready subscription
-    is drained (every queued message, in order) before the next wait. Callbacks run in this
+    is drained (every queued message, in order) before the next wait; so is, unasked, one on
+    a topic the nodes also write, which may hold what an earlier callback of this wake-up
+    published (one wake-up less per step in the base). Callbacks run in this
     thread, one at a time, like a SingleThreadedExecutor with one callback group.
+
+    `gather_s`: a process off the lockstep's critical path (the recorder) waits at most once
+    every `gather_s` seconds and takes all that came meanwhile, instead of waking for every
+    message of a step: a wake-up costs more than taking a message (docs/design.md, D3x-recorder).
     """
 
-    def __init__(self, nodes: list[Node]):
+    def __init__(self, nodes: list[Node], gather_s: float = 0.0):
         self.nodes = list(nodes)
         self.context = self.nodes[0].context
         self._key, self._timers = None, []
+        self.gather_s, self._woke = gather_s, 0.0
 
     def _prepare(self):
         # rebuilt only when an entity was made, destroyed or cancelled; otherwise a wake-up
@@ -77,14 +85,25 @@ class LeanLoop:
         self._key = key
         self._sub_handles = [s.handle for s in subs]
         self._timer_handles = [t.handle for t in self._timers]
-        self._subs = [(s, h.pointer, internals.takes_message_only(s))
+        # a topic these nodes also write (the relay's Ack to the clock in the base): what a
+        # callback published on it is taken in the same wake-up, by a later subscription
+        written = {p.topic_name for n in self.nodes for p in n.publishers}
+        self._subs = [(s, h.pointer, internals.takes_message_only(s), s.topic_name in written)
                       for s, h in zip(subs, self._sub_handles, strict=True)]
+
+    def _gather(self) -> None:
+        """Let `gather_s` pass since the last wake-up before waiting again."""
+        rest = self._woke + self.gather_s - time.monotonic()
+        if rest > 0:
+            time.sleep(rest)
 
     def spin_once(self, timeout_sec: float) -> None:
         if not self.context.ok():
             raise ExternalShutdownException()
+        self._gather()
         ws = self._prepare()
         ws.wait(int(timeout_sec * 1e9))
+        self._woke = time.monotonic()
         if not self.context.ok():
             raise ExternalShutdownException()
         ready_timers = ws.get_ready_entities("timer")
@@ -92,13 +111,17 @@ class LeanLoop:
         for t, h in zip(self._timers, self._timer_handles, strict=True):
             if h.pointer in ready_timers and internals.fire_if_ready(t):
                 t.callback()
-        for s, pointer, message_only in self._subs:
-            if pointer in ready_subs:
-                while (taken := internals.take(s)) is not None:
-                    if message_only:
-                        s.callback(taken[0])
-                    else:
-                        s.callback(*taken)
+        for s, pointer, message_only, written_here in self._subs:
+            if written_here or pointer in ready_subs:
+                self._drain(s, message_only)
+
+    @staticmethod
+    def _drain(s, message_only: bool) -> None:
+        while (taken := internals.take(s)) is not None:
+            if message_only:
+                s.callback(taken[0])
+            else:
+                s.callback(*taken)
 
 
 DRAIN_S = 10.0      # how long a node waits at its end for reliable readers to take its messages
@@ -172,7 +195,7 @@ def run_process(make: Callable[[], Process], *, label: str, argv=None, refused: 
                    signal_handler_options=SignalHandlerOptions.NO)
         process = make()
         stops.check()
-        loop = LeanLoop(process.nodes)
+        loop = LeanLoop(process.nodes, process.gather_s)
         stage = "running"
         while (status := process.exit_status()) is None:
             stops.check()
