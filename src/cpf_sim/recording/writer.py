@@ -6,6 +6,8 @@
   source timestamp when the middleware reports it.
 * The writer closes a chunk at least every `flush()` (the recorder calls it twice a second),
   so a killed recorder leaves every message up to its last flush readable (see `reader`).
+* The MCAP file itself is `mcap_file.McapFile`: the `mcap` package's layout and records, with
+  a faster path for messages.
 """
 from __future__ import annotations
 
@@ -15,20 +17,18 @@ from typing import Mapping
 
 import yaml
 from mcap.well_known import Profile
-from mcap.writer import CompressionType, Writer
 
 from cpf_msgs_py import schema
 
 from . import METADATA_FILE, STORAGE_ID
+from .mcap_file import McapFile
 from .qos import parse_offered_qos
 
 __all__ = ["BagWriter", "METADATA_VERSION", "ROS_DISTRO"]
 
 METADATA_VERSION = 9
 ROS_DISTRO = "jazzy"
-LIBRARY = "cpf recorder (mcap python)"
-
-_INT64_MAX = 2**63 - 1
+LIBRARY = "cpf recorder (mcap python records)"
 
 
 def _refuse_existing_recording(directory: Path) -> None:
@@ -52,7 +52,7 @@ class BagWriter:
         w.write(cid, cdr_bytes, log_time_ns, publish_time_ns)
         w.close()
 
-    `write` is the hot path (a few microseconds): it appends to the current chunk; a chunk is
+    `write` is the hot path (under a microsecond): it appends to the current chunk; a chunk is
     written out when it reaches `chunk_size` bytes or at the next `flush()`. `close()` writes
     the MCAP summary (statistics, indexes) and metadata.yaml; it is idempotent.
     """
@@ -67,19 +67,22 @@ class BagWriter:
         self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self.ros_distro = ros_distro
         self._stream = open(self.path, "wb")
-        self._mcap = Writer(self._stream, chunk_size=chunk_size,
-                            compression=CompressionType.NONE)
-        self._mcap.start(profile=Profile.ROS2, library=LIBRARY)
-        # mcap's Writer closes a chunk only when it is full; flush() closes it early
-        self._finalize_chunk = getattr(self._mcap, "_Writer__finalize_chunk", None)
+        self._mcap = McapFile(self._stream, chunk_size=chunk_size, profile=Profile.ROS2,
+                              library=LIBRARY)
         self._stream.flush()
         self._schemas: dict[str, int] = {}
         self.topics: list[dict] = []            # per channel id - 1: name, type, qos, hash
-        self.counts: list[int] = []             # per channel id - 1
-        self.message_count = 0
-        self.first_ns = _INT64_MAX
-        self.last_ns = -1
         self.closed = False
+
+    @property
+    def counts(self) -> list[int]:
+        """Messages per channel id - 1, in the chunks written (all of them once closed)."""
+        return self._mcap.counts
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far."""
+        return self._mcap.message_count
 
     # -- setup -------------------------------------------------------------------------------
     def _schema_id(self, type_name: str) -> int:
@@ -88,7 +91,7 @@ class BagWriter:
         if type_name not in self._schemas:
             try:
                 text = schema.ros2msg_schema(type_name)
-                self._schemas[type_name] = self._mcap.register_schema(
+                self._schemas[type_name] = self._mcap.add_schema(
                     name=type_name, encoding="ros2msg", data=text.encode())
             except schema.MessageDefinitionNotFound:
                 self._schemas[type_name] = 0
@@ -108,14 +111,13 @@ class BagWriter:
                 type_hash = schema.type_description_hash(type_name)
             except schema.MessageDefinitionNotFound:
                 type_hash = ""
-        cid = self._mcap.register_channel(
+        cid = self._mcap.add_channel(
             topic=name, message_encoding="cdr", schema_id=schema_id,
             metadata={"offered_qos_profiles": offered_qos_yaml, "topic_type_hash": type_hash})
         if cid != len(self.topics) + 1:
             raise RuntimeError(f"unexpected MCAP channel id {cid}")
         self.topics.append({"name": name, "type": type_name, "qos": offered_qos_yaml,
                             "hash": type_hash})
-        self.counts.append(0)
         return cid
 
     # -- hot path ----------------------------------------------------------------------------
@@ -124,33 +126,27 @@ class BagWriter:
         """Append one message (CDR bytes) to channel `channel_id`."""
         self._mcap.add_message(channel_id, log_time_ns, data,
                                log_time_ns if publish_time_ns is None else publish_time_ns)
-        self.counts[channel_id - 1] += 1
-        self.message_count += 1
-        if log_time_ns < self.first_ns:
-            self.first_ns = log_time_ns
-        if log_time_ns > self.last_ns:
-            self.last_ns = log_time_ns
 
     def flush(self) -> None:
         """Write the pending chunk and flush the file, so that everything so far survives a
         kill of the process."""
         if self.closed:
             return
-        if self._finalize_chunk is not None:
-            self._finalize_chunk()
+        self._mcap.flush_chunk()
         self._stream.flush()
 
     # -- end ---------------------------------------------------------------------------------
     def metadata(self) -> dict:
-        """The rosbag2_bagfile_information mapping (version 9) of what was written."""
-        start = self.first_ns if self.message_count else 0
-        duration = (self.last_ns - self.first_ns) if self.message_count else 0
+        """The rosbag2_bagfile_information mapping (version 9) of what was written (the chunks
+        written: `close` writes the last one first)."""
+        start, last = self._mcap.time_range() or (0, 0)
+        duration = last - start
         return {
             "version": METADATA_VERSION,
             "storage_identifier": STORAGE_ID,
             "duration": {"nanoseconds": duration},
             "starting_time": {"nanoseconds_since_epoch": start},
-            "message_count": self.message_count,
+            "message_count": sum(self.counts),
             "topics_with_message_count": [
                 {"topic_metadata": {"name": t["name"], "type": t["type"],
                                     "serialization_format": "cdr",
@@ -164,7 +160,7 @@ class BagWriter:
             "files": [{"path": self.file_name,
                        "starting_time": {"nanoseconds_since_epoch": start},
                        "duration": {"nanoseconds": duration},
-                       "message_count": self.message_count}],
+                       "message_count": sum(self.counts)}],
             "custom_data": dict(self.custom_data) or None,
             "ros_distro": self.ros_distro,
         }
@@ -174,6 +170,7 @@ class BagWriter:
         if self.closed:
             return
         self.closed = True
+        self._mcap.flush_chunk()
         info = self.metadata()
         text = yaml.safe_dump(info, sort_keys=False, default_flow_style=False)
         # as rosbag2_storage_mcap: the bag metadata also travels inside the MCAP file
