@@ -11,8 +11,10 @@ stepping the same number of steps. With `--hosts netns` every process but the cl
 runs on a network namespace of its own and all traffic is UDP over a bridge (cpf_sim.launch.hosts),
 for the barrier too. The in-process figures are the best of --repeat runs (the wall, and the
 process's CPU time over the run, less disturbed by other work); with --before REV the
-same in-process measurement runs on the library of commit REV too (a git worktree,
-benchmarks/before.py), alternating with this one. This is a benchmark, not a test: it asserts
+same measurements run on the library of commit REV too (a git worktree,
+benchmarks/before.py; its node processes too), alternating with this one, round by round: the
+distributed figures are the best of --repeat rounds, and the recorded / bare ratio is printed
+for each library. This is a benchmark, not a test: it asserts
 nothing.
 """
 import argparse
@@ -115,7 +117,8 @@ def main():
     scenario = load_scenario(args.scenario, t_final=args.t_final)
     steps, t_final = scenario.n_steps, scenario.t_final
     if args.emit_json:
-        emit(inprocess_figures(scenario))
+        emit({**inprocess_figures(scenario),
+              **({} if args.inprocess_only else distributed_figures(scenario, args))})
         return
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}; scenario {scenario.name}: {steps} steps, "
@@ -124,7 +127,7 @@ def main():
              else " (one host, shared memory)"))
 
     def report(label, wall):
-        print(f"{label:34s} wall {wall:8.2f} s   {wall / steps * 1e3:7.3f} ms/step   "
+        print(f"{label:44s} wall {wall:8.2f} s   {wall / steps * 1e3:7.3f} ms/step   "
               f"rtf {t_final / wall:7.1f}")
 
     child = [args.scenario] + (["--t-final", str(args.t_final)] if args.t_final else [])
@@ -132,7 +135,7 @@ def main():
     for _ in range(args.repeat):
         after.append(inprocess_figures(scenario))
         if args.before:
-            before.append(measured(args.before, __file__, child))
+            before.append(measured(args.before, __file__, [*child, "--inprocess-only"]))
     best = {k: min(r[k] for r in after) for k in after[0]}
     report(f"in-process (best of {args.repeat})", best["in-process"])
     print(f"  its CPU time {best['cpu'] / steps * 1e3:.3f} ms/step")
@@ -143,33 +146,56 @@ def main():
         print(f"  speed-up {old['in-process'] / best['in-process']:.1f}x (wall), "
               f"{old['cpu'] / best['cpu']:.1f}x (CPU); load average now "
               f"{os.getloadavg()[0]:.2f}")
-    if args.inprocess_only:
-        return
+    if not args.inprocess_only:
+        distributed_rounds(scenario, args, child, report)
+
+
+def distributed_rounds(scenario, args, child: list[str], report) -> None:
+    """--repeat rounds of the distributed figures (and, with --before, the same on the older
+    library right after each), the best of each, and recorded / bare for each library."""
+    libraries = {"": []} | ({f" at {args.before}": []} if args.before else {})
+    for _ in range(args.repeat):
+        libraries[""].append(distributed_figures(scenario, args))
+        if args.before:
+            libraries[f" at {args.before}"].append(measured(
+                args.before, __file__, [*child, "--hosts", args.hosts]))
+    for which, rounds in libraries.items():
+        best = {k: min(r[k] for r in rounds) for k in DISTRIBUTED}
+        for label in DISTRIBUTED:
+            report(f"{label}{which} (best of {len(rounds)})", best[label])
+        bare = best[DISTRIBUTED[0]]
+        print(f"  recorded / bare barrier{which}: {best[DISTRIBUTED[1]] / bare:.2f}x, "
+              f"unrecorded / bare: {best[DISTRIBUTED[2]] / bare:.2f}x")
+    print(f"load average now {os.getloadavg()[0]:.2f}")
+
+DISTRIBUTED = ("bare barrier", "distributed lockstep (recorded)",
+               "distributed lockstep, no recorder")
+
+
+def distributed_figures(scenario, args) -> dict:
+    """The stepping wall times of the bare barrier, the recorded run and the unrecorded run."""
+    out = {}
     with tempfile.TemporaryDirectory() as tmp:
         participants = [f"participant{i}" for i in range(len(scenario.names) + 1)]
-        report(f"bare barrier ({len(participants)} participants)",
-               bare_barrier(scenario, participants, Path(tmp), args.hosts))
-        out = Path(tmp) / "run"
-        argv = [args.scenario, "--mode", "distributed", "--out", str(out), "--hosts",
+        out[DISTRIBUTED[0]] = bare_barrier(scenario, participants, Path(tmp), args.hosts)
+        run = Path(tmp) / "run"
+        argv = [args.scenario, "--mode", "distributed", "--out", str(run), "--hosts",
                 args.hosts]
         if args.t_final:
             argv += ["--t-final", str(args.t_final)]
-        start = time.perf_counter()
         if run_main(argv) != 0:
             sys.exit("distributed run failed")
-        summary = yaml.safe_load((out / "summary.json").read_text())
-        report("distributed lockstep (recorded)", summary["wall_s"])
-        print(f"  (whole command incl. start-up, recording analysis and plots: "
-              f"{time.perf_counter() - start:.1f} s)")
+        out[DISTRIBUTED[1]] = yaml.safe_load((run / "summary.json").read_text())["wall_s"]
         # the same without the recorder: what recording every message costs
         bare = Path(tmp) / "unrecorded"
         bare.mkdir()
         (bare / "scenario.yaml").write_text(yaml.safe_dump(scenario.data, sort_keys=False))
         last = {}
-        run_distributed(scenario, bare, RunOptions(record=False, hosts=args.hosts),
-                        lambda k, wall, *_: last.update(wall=wall), log=open(os.devnull, "w"))
-        report("distributed lockstep, no recorder", last["wall"])
-
+        with open(os.devnull, "w") as quiet:
+            run_distributed(scenario, bare, RunOptions(record=False, hosts=args.hosts),
+                            lambda k, wall, *_: last.update(wall=wall), log=quiet)
+        out[DISTRIBUTED[2]] = last["wall"]
+    return out
 
 if __name__ == "__main__":
     main()
