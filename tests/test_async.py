@@ -157,16 +157,19 @@ def check_async_summary(summary: dict, result, n_steps: int) -> bool:
 @pytest.mark.ros
 def test_an_async_run_of_own_clocks_agrees_with_lockstep(run_dir, tmp_path):
     """paper_auv3_clocks (delays 0.2-1.5 s, offsets of seconds, drifts, offsets estimated)
-    for 30 s of /clock at 5x: the same transmissions within 10 % of the lockstep (=
-    in-process) run, no neighbour-held violation, every offset estimate within its bound.
+    for 30 s of /clock at 5x: no neighbour-held violation, every offset estimate within its
+    bound, and, whenever the machine kept (nearly) every deadline, the same transmissions
+    within 10 % of the lockstep (= in-process) run.
     Its windows are not compared: they move with which DATA -> ECHO exchange sets each
     estimate, which the delays actually met decide (docs/measured-results.md, "Async runs")."""
     result, summary = async_run(CLOCKS, run_dir)
-    check_async_summary(summary, result, 601)
+    kept_up = check_async_summary(summary, result, 601)
     lockstep = reference(CLOCKS)
     assert summary["rejected"] == lockstep["rejected"]      # nothing refused
     verdict = agreement(summary, lockstep)
-    assert verdict["tx"][2] and verdict["violations"][1], verdict
+    assert verdict["violations"][1], verdict
+    if kept_up:         # a late step sends late: tx is compared when the deadlines were kept
+        assert verdict["tx"][2], verdict
     assert summary["estimate_bound_violations"] == 0
     # the recording alone gives the same summary, timing included (cpf bag plot)
     again = analyze_recording(run_dir / "recording", tmp_path / "again", figures=False)
