@@ -19,7 +19,7 @@ from .estimators import Estimate, Extrapolation
 from .packets import BROADCAST, CoordinationState, Kind, Packet
 from .triggers import TriggerInput, TriggerPolicy
 
-__all__ = ["CommunicationLogic", "EstimateReport", "LinkReport"]
+__all__ = ["CommunicationLogic", "EstimateReport"]
 
 
 @dataclass
@@ -44,6 +44,9 @@ class _Link:
     timed_out: bool = False               # ... or timed the echo out
     previous: Estimate | None = None      # the estimator before the last switch, and when:
     switched_at: float = -1.0             # a neighbour's copy may switch off by the offset error
+    # this step's trigger decision when it sent nothing: (t, gamma, gamma_dot, disagreement,
+    # the estimator it compared, its TriggerInput, S), which `report` then reads again
+    decided: tuple | None = None
 
 
 @dataclass
@@ -56,30 +59,23 @@ class _Copy:
     scheduled: list[tuple[float, Estimate, int]] = field(default_factory=list)
 
 
-# the reports are made every step and read within it: slotted, not frozen (cheaper to make)
-@dataclass(slots=True)
-class LinkReport:
-    """What neighbour l holds of this agent at t_k if nothing was lost: the packet its copy comes
-    from, the bound the copy's error |gamma_hat - gamma_i| must respect there, and whether
-    eq. (21)'s assumptions hold (`bounds.EQ21_*`)."""
-
-    sequence: int
-    bound: float
-    assumption: int = EQ21_HOLDS
-
-
+# made every step and read within it: slotted, not frozen (cheaper to make)
 @dataclass(slots=True)
 class EstimateReport:
     """After the trigger decision: the internal estimator closest to its bound (with the
-    assumption code of its link), the policy's threshold eps(t_k), and per neighbour what it
-    holds of this agent."""
+    assumption code of its link), the policy's threshold eps(t_k), and per neighbour, in
+    `neighbours` order, what it holds of this agent if nothing was lost: the packet its copy
+    comes from, the bound the copy's error |gamma_hat - gamma_i| must respect there, and
+    whether eq. (21)'s assumptions hold (`bounds.EQ21_*`)."""
 
     trigger_index: float
     error: float
     bound: float
     assumption: int
     threshold: float
-    links: tuple[LinkReport, ...]
+    link_sequences: tuple[int, ...]
+    link_bounds: tuple[float, ...]
+    link_assumptions: tuple[int, ...]
 
 
 class CommunicationLogic:
@@ -105,10 +101,12 @@ class CommunicationLogic:
                                resend=sync.estimating and delay is not None)
                       for l in link_ids}
         self.copies = {j: _Copy(self._prior(priors[j])) for j in self.neighbours}
+        self._copies = tuple(self.copies.values())      # in `neighbours` order
         self.offsets = {j: OffsetEstimate() for j in self.neighbours}
         self.sequence = 0
         self.tx = self.echoes = self.rx = self.timeouts = 0
         self.rejected: Counter[str] = Counter()
+        self.rx_rejected = 0                            # the sum of `rejected`
         # no delay: the neighbours hold the estimator as it stood after step k-1 (delivery
         # takes one step): its sequence, and its error at t_k before this step's decision
         self._held = HeldCopyBound()
@@ -132,13 +130,10 @@ class CommunicationLogic:
         return p.stamp + offset.value, offset.bound(self.sync, t)
 
     # -- receiving ---------------------------------------------------------------------------
-    @property
-    def rx_rejected(self) -> int:
-        return sum(self.rejected.values())
-
     def reject(self, reason: str) -> list[Packet]:
         """Count a packet refused before or during `receive` (never applied)."""
         self.rejected[reason] += 1
+        self.rx_rejected += 1
         return []
 
     def receive(self, t: float, p: Packet) -> list[Packet]:
@@ -212,11 +207,11 @@ class CommunicationLogic:
     # -- stepping ----------------------------------------------------------------------------
     def advance(self, t: float) -> None:
         """Apply the estimator switches due at t and the echo timeouts, before the law at t."""
-        for copy in self.copies.values():
+        if self.delay is None:          # no delay: no switch is ever scheduled, no echo awaited
+            return
+        for copy in self._copies:
             while copy.scheduled and copy.scheduled[0][0] <= t + TIME_TOL:
                 _, copy.estimate, copy.sequence = copy.scheduled.pop(0)
-        if self.delay is None:
-            return
         for link in self.links.values():
             out = link.outstanding
             if out is None:
@@ -255,10 +250,14 @@ class CommunicationLogic:
             if self.delay is None:
                 self._held_error = link.internal.at(t) - gamma
                 self._held_rate = link.internal.rate
+            link.decided = None
             if link.outstanding is not None:
                 continue
             x = self._trigger_input(t, link, gamma, gamma_dot, disagreement)
-            if link.resend or self.trigger.index(x) >= 1.0:
+            index = self.trigger.index(x)
+            if not (link.resend or index >= 1.0):
+                link.decided = (t, gamma, gamma_dot, disagreement, link.internal, x, index)
+            else:
                 link.resend = False
                 link.last_send = t
                 self.sequence += 1
@@ -278,8 +277,19 @@ class CommunicationLogic:
     # -- what the coordination controller and the monitors read ------------------------------
     def neighbour_estimates(self, t: float) -> tuple[list[float], list[float]]:
         """(gamma_hat_j(t), gamma_hat_dot_j) for j in `neighbours` order."""
-        copies = [self.copies[j].estimate for j in self.neighbours]
+        copies = [c.estimate for c in self._copies]
         return [c.at(t) for c in copies], [c.rate for c in copies]
+
+    def _evaluated(self, t: float, link: _Link, gamma: float, gamma_dot: float,
+                   disagreement: float) -> tuple[TriggerInput, float]:
+        """The link's trigger input and index S at t after the decision: those `transmit`
+        computed if it sent nothing on the link from the same state, else afresh."""
+        d = link.decided
+        if d is not None and d[4] is link.internal and d[:4] == (t, gamma, gamma_dot,
+                                                                  disagreement):
+            return d[5], d[6]
+        x = self._trigger_input(t, link, gamma, gamma_dot, disagreement)
+        return x, self.trigger.index(x)
 
     def report(self, t: float, gamma: float, gamma_dot: float,
                disagreement: float = 0.0) -> EstimateReport:
@@ -290,31 +300,36 @@ class CommunicationLogic:
         copy equals the link's internal estimator and the same eq. (21) bound applies.
         """
         eps = self.trigger.threshold(t, disagreement)
+        if self.delay is None:
+            return self._broadcast_report(t, gamma, gamma_dot, disagreement, eps)
         worst, links = None, {}
         for l, link in self.links.items():
-            x = self._trigger_input(t, link, gamma, gamma_dot, disagreement)
-            index, e = self.trigger.index(x), x.gamma_tilde
-            bound, assumption = eps, EQ21_HOLDS
-            if link.window is not None:
-                bound = link.window.observe(e, eps) + self._clock_widening(t, link)
-                assumption = link.window.classify(index=index, idle=link.outstanding is None,
-                                                  switched=link.switched,
-                                                  timed_out=link.timed_out)
-                link.switched = link.timed_out = False
-            links[l] = LinkReport(link.internal_sequence, bound, assumption)
+            x, index = self._evaluated(t, link, gamma, gamma_dot, disagreement)
+            e = x.gamma_tilde
+            bound = link.window.observe(e, eps) + self._clock_widening(t, link)
+            assumption = link.window.classify(index=index, idle=link.outstanding is None,
+                                              switched=link.switched, timed_out=link.timed_out)
+            link.switched = link.timed_out = False
+            links[l] = (link.internal_sequence, bound, assumption)
             candidate = (index, abs(e), bound, assumption)
             if worst is None or candidate[1] - candidate[2] > worst[1] - worst[2]:
                 worst = candidate
-        if self.delay is not None:
-            held = tuple(links[l] for l in self.neighbours)
-        else:
-            widening = abs(self._held_rate) * self._copy_offset_error(t) \
-                if self.sync.estimating else 0.0
-            copy = LinkReport(self._sent_before,
-                              self._held.bound(self._held_error, eps) + widening)
-            self._held.after_decision(x.gamma_tilde, eps)      # the one broadcast link
-            held = (copy,) * len(self.neighbours)
-        return EstimateReport(*worst, threshold=eps, links=held)
+        sequences, bounds, assumptions = zip(*[links[l] for l in self.neighbours],
+                                                 strict=True)
+        return EstimateReport(*worst, eps, sequences, bounds, assumptions)
+
+    def _broadcast_report(self, t: float, gamma: float, gamma_dot: float, disagreement: float,
+                          eps: float) -> EstimateReport:
+        """`report` with no delay: the one broadcast link, whose copy every neighbour holds."""
+        x, index = self._evaluated(t, self.links[BROADCAST], gamma, gamma_dot, disagreement)
+        e = x.gamma_tilde
+        widening = abs(self._held_rate) * self._copy_offset_error(t) \
+            if self.sync.estimating else 0.0
+        bound = self._held.bound(self._held_error, eps) + widening
+        self._held.after_decision(e, eps)
+        n = len(self.neighbours)
+        return EstimateReport(index, abs(e), eps, EQ21_HOLDS, eps, (self._sent_before,) * n,
+                              (bound,) * n, (EQ21_HOLDS,) * n)
 
     def _copy_offset_error(self, t: float) -> float:
         """How far, in time, a neighbour's copy may be off this agent's estimator: the offset
@@ -341,7 +356,7 @@ class CommunicationLogic:
     def offset_report(self, t: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """Per neighbour: this agent's estimate of (own clock - its clock) and the bound on
         that estimate's error at t (NaN before the first exchange); () when not estimating."""
-        if not self.sync.estimating or self.delay is None:
+        if self.delay is None or not self.sync.estimating:
             return (), ()
         est = [self.offsets[j] for j in self.neighbours]
         return (tuple([o.value if o.known else math.nan for o in est]),
@@ -373,7 +388,7 @@ class CommunicationLogic:
 
     def held_sequences(self) -> tuple[int, ...]:
         """`held_sequence` of every neighbour, in `neighbours` order."""
-        return tuple([self.copies[j].sequence for j in self.neighbours])
+        return tuple([c.sequence for c in self._copies])
 
     def last_received(self, j: int) -> int:
         """The sequence number of the last packet of neighbour j accepted (applied or, with

@@ -100,6 +100,13 @@ class Agent(abc.ABC):
         agent may compute the same step in one compiled call (the AUV does)."""
         return self.project(rk4_step(lambda s, y: self.dynamics(s, y, u), t, x, dt))
 
+    def outputs_and_advance(self, t: float, x: np.ndarray, u: StepInput, dt: float
+                            ) -> tuple[AgentOutputs, np.ndarray]:
+        """`outputs` at (t, x) and `advance` to t + dt, both with u: what a step needs of its
+        agent once the law has given u. An agent may compute both in one compiled call (the
+        AUV does)."""
+        return self.outputs(t, x, u), self.advance(t, x, u, dt)
+
 
 def rk4_step(f, t: float, x: np.ndarray, dt: float) -> np.ndarray:
     """One classical Runge-Kutta step of dx/dt = f(t, x)."""

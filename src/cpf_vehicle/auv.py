@@ -38,7 +38,8 @@ from .paths import DesiredPath, initial_gamma, path_from_config, path_sample
 from .plant import AuvPlant
 
 __all__ = ["AGENT_STATE_SIZE", "GAMMA", "GAMMA_DOT", "NOISE_SIZE", "Output", "AuvAgent",
-           "advance", "closed_loop", "compile_kernels", "from_config", "measure", "outputs"]
+           "advance", "closed_loop", "compile_kernels", "from_config", "measure", "outputs",
+           "outputs_and_advance"]
 
 # the agent's state: the rigid body of `auv_model`, then gamma and gamma_dot
 GAMMA, GAMMA_DOT = BODY_STATE_SIZE, BODY_STATE_SIZE + 1
@@ -134,6 +135,14 @@ def outputs(c, path, x, noise, noisy, rate, override,  # noqa: PLR0913 -- a numb
     return o
 
 
+@kernel
+def outputs_and_advance(c, path, x, dt, noise, noisy, current, rate,  # noqa: PLR0913 -- a numba kernel takes arrays and floats, not objects
+                        override, v_tilde) -> tuple[np.ndarray, np.ndarray]:
+    """`outputs` at x and `advance` from it, in one call (a step's two kernels: one dispatch)."""
+    return (outputs(c, path, x, noise, noisy, rate, override, v_tilde),
+            advance(c, path, x, dt, noise, noisy, current, rate, override, v_tilde))
+
+
 class AuvAgent(Agent):
     """An AUV (22)-(23) closed by the D7 path-following controller (relative degree two).
 
@@ -216,12 +225,15 @@ class AuvAgent(Agent):
 
     def outputs(self, t: float, x: np.ndarray, u: StepInput) -> AgentOutputs:
         noise, noisy, rate, override, v_tilde = self._inputs(u)
-        o = outputs(self._c, self._path, np.asarray(x, dtype=float), noise, noisy,
-                    rate, override, v_tilde)
-        f = o.tolist()
-        return AgentOutputs(o[POSITION], o[DESIRED], f[PF_ERROR], f[TRACKING_ERROR],
-                            f[LYAPUNOV], o[ORIENTATION], o[LINEAR], o[ANGULAR],
-                            f[SATURATED] != 0.0)
+        return _agent_outputs(outputs(self._c, self._path, np.asarray(x, dtype=float), noise,
+                                      noisy, rate, override, v_tilde))
+
+    def outputs_and_advance(self, t: float, x: np.ndarray, u: StepInput, dt: float
+                            ) -> tuple[AgentOutputs, np.ndarray]:
+        noise, noisy, rate, override, v_tilde = self._inputs(u)
+        o, after = outputs_and_advance(self._c, self._path, x, dt, noise, noisy, self._current,
+                                       rate, override, v_tilde)
+        return _agent_outputs(o), after
 
     def hold_gamma_rate(self, x: np.ndarray, rate: float) -> np.ndarray:
         y = np.array(x, dtype=float)
@@ -230,6 +242,13 @@ class AuvAgent(Agent):
 
     def project(self, x: np.ndarray) -> np.ndarray:
         return normalized(np.asarray(x, dtype=float))
+
+
+def _agent_outputs(o: np.ndarray) -> AgentOutputs:
+    """The record of the `outputs` kernel's array (its vectors are views of it)."""
+    f = o.tolist()
+    return AgentOutputs(o[POSITION], o[DESIRED], f[PF_ERROR], f[TRACKING_ERROR], f[LYAPUNOV],
+                        o[ORIENTATION], o[LINEAR], o[ANGULAR], f[SATURATED] != 0.0)
 
 
 def compile_kernels() -> None:
@@ -245,6 +264,7 @@ def compile_kernels() -> None:
         x, u = a.initial_state(), StepInput(0.1, None, np.zeros(a.noise_size) if extra else None)
         a.advance(0.0, a.dynamics(0.0, x, u) + x, u, 0.05)
         a.outputs(0.0, x, u)
+        a.outputs_and_advance(0.0, x, u, 0.05)
         a.control(0.0, x, u)
         a.path.derivatives(0.0, 3)
         a.path.sample(0.0)                       # the planar agents' entry point

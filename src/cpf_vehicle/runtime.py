@@ -46,6 +46,7 @@ class VehicleRuntime:
                  noise_seed: tuple[int, ...] = (0,), clock: Clock = TRUE_TIME):
         self.index, self.agent, self.logic, self.gains = index, agent, logic, gains
         self.clock = clock              # the logic runs on it; the physics on true time
+        self._true_time = clock.is_true_time
         self.offset = float(offsets[index])
         self.neighbour_offsets = [float(offsets[j]) for j in logic.neighbours]
         self.dt, self.overrides = dt, overrides
@@ -72,7 +73,8 @@ class VehicleRuntime:
 
     def step(self, k: int, inbox: list[Packet]) -> tuple[list[Packet], VehicleStatus]:
         t = k * self.dt
-        own = self.clock.local(t)       # this vehicle's time: every call to its logic uses it
+        # this vehicle's time: every call to its logic uses it
+        own = t if self._true_time else self.clock.local(t)
         logic, agent = self.logic, self.agent
         sent: list[Packet] = []
         if inbox:
@@ -97,17 +99,16 @@ class VehicleRuntime:
         cs = agent.coordination_state(t, self.x, u)
         sent += logic.transmit(own, cs, local)
         report = logic.report(own, cs.gamma, cs.gamma_dot, local)
-        status = self._status(k, own, cs, v_tilde, u, report, held)
-        if self.external is None:
-            self.x = agent.advance(t, self.x, u, self.dt)
+        if self.external is None:       # the status's outputs at x(t) and x(t + dt) at once
+            out, self.x = agent.outputs_and_advance(t, self.x, u, self.dt)
         else:
+            out = agent.outputs(t, self.x, u)
             self.x = self.external.advance(t, self.x, u, self.dt)
-        return sent, status
+        return sent, self._status(k, own, cs, v_tilde, out, report, held)
 
-    def _status(self, k, own, cs, v_tilde, u, report, held) -> VehicleStatus:  # noqa: PLR0913
+    def _status(self, k, own, cs, v_tilde, out, report, held) -> VehicleStatus:  # noqa: PLR0913
         # the step's own values, assembled once into its status (a hot path: no wrapper object)
-        logic, links, t = self.logic, report.links, k * self.dt
-        out = self.agent.outputs(t, self.x, u)
+        logic, t = self.logic, k * self.dt
         offsets, offset_bounds = logic.offset_report(own)
         return VehicleStatus(
             step=k, t=t, vehicle=self.index, gamma=cs.gamma, gamma_dot=cs.gamma_dot,
@@ -120,9 +121,8 @@ class VehicleRuntime:
             estimate_assumption=report.assumption,
             neighbours=logic.neighbours, estimates=tuple(held),
             estimate_sequences=logic.held_sequences(),
-            link_bounds=tuple([r.bound for r in links]),
-            link_sequences=tuple([r.sequence for r in links]),
-            link_assumptions=tuple([r.assumption for r in links]),
+            link_bounds=report.link_bounds, link_sequences=report.link_sequences,
+            link_assumptions=report.link_assumptions,
             tx=logic.tx, echoes=logic.echoes, rx=logic.rx, rx_rejected=logic.rx_rejected,
             saturated=out.saturated, offset_estimates=offsets, offset_bounds=offset_bounds,
             odom_stale=self.external.stale_steps if self.external is not None else 0)
