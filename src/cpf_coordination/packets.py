@@ -15,7 +15,9 @@ class Kind(IntEnum):
     ECHO = 1  # the receiver's acknowledgement carrying the measured delay (delayed protocol)
 
 
-@dataclass(frozen=True)
+# slotted, not frozen: made twice per vehicle and step and read within it, its values copied
+# into the packets it gives (docs/design.md D34)
+@dataclass(slots=True)
 class CoordinationState:
     """An agent's generalized coordination state and its commanded-rate components (D2): what
     a DATA packet carries."""

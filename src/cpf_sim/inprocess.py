@@ -60,7 +60,9 @@ def run_inprocess(scenario: Scenario, progress: Progress | None = None,
         kin = kinematics([s.position for s in statuses], [s.orientation for s in statuses],
                          [s.linear_velocity for s in statuses]) if relay.uses_positions else None
         relay.submit(k, sent_now, kin)
-        builder.add_frames(relay.pop_records())
+        records = relay.pop_records()
+        if records:
+            builder.add_frames(records)
         diverged = monitor.observe(k * scenario.dt, gamma, pf)
         if observer:
             observer(k, runtimes, sent_now)

@@ -54,8 +54,6 @@ class VehicleRuntime:
         self.rng = np.random.default_rng(list(noise_seed))
 
     def _override(self, t: float) -> float | None:
-        if not self.overrides:
-            return None
         for o in self.overrides:
             if o.active(t):
                 return o.rate
@@ -82,7 +80,7 @@ class VehicleRuntime:
                 sent += logic.receive(own, p)
         logic.advance(own)
 
-        rate = self._override(t)
+        rate = self._override(t) if self.overrides else None
         if rate is not None and self._override(t - self.dt) is None:
             self.x = agent.hold_gamma_rate(self.x, rate)
         if self.external is not None:

@@ -93,13 +93,19 @@ class RunSeries:
                        frames=frames)
 
 
+# statuses held before they are written into the arrays in one go (`SeriesBuilder._store`)
+STATUS_BLOCK = 256
+
+
 class SeriesBuilder:
     """Collects VehicleStatus records and packets into preallocated arrays.
 
-    A status is stored in few numpy assignments (a hot path: once per vehicle and step): its
-    scalar fields as one row of a (steps, vehicles, fields) float array, its counters (and
-    `saturated`) as one row of an int array, position and desired as one row of six floats;
-    `data` holds views of them by field, made contiguous by `finish`."""
+    Statuses are stored a block at a time (a hot path: one per vehicle and step, and one numpy
+    assignment per field and block costs a fraction of one per status): the scalar fields as
+    rows of a (steps, vehicles, fields) float array, the counters (and `saturated`) as rows of
+    an int array, position and desired as rows of six floats, the pairs' fields by column;
+    `data` holds views of them by field, made contiguous by `finish`. `complete_steps` and
+    `finish` store what is held first."""
 
     def __init__(self, names: list[str], n_steps: int, dt: float, edges):
         n = len(names)
@@ -124,34 +130,60 @@ class SeriesBuilder:
         self.rejected: dict[str, int] = {}       # packets the medium refused, by reason
         self._scalar_row = attrgetter(*SCALAR_FIELDS)
         self._counter_row = attrgetter(*COUNTER_FIELDS, "saturated")
-        self._pair_columns: dict[tuple, list[tuple[int, int]]] = {}
+        self._pair_columns: dict[tuple, tuple[tuple[int, ...], tuple[int, ...]]] = {}
+        self._held: list[VehicleStatus] = []
 
-    def _columns(self, i: int, neighbours: tuple[int, ...]) -> list[tuple[int, int]]:
-        """Per neighbour j of vehicle i: the columns of (i holds j) and (j's copy of i)."""
+    def _columns(self, i: int, neighbours: tuple[int, ...]
+                 ) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """Per neighbour j of vehicle i: the columns of (i holds j), and of (j's copy of i)."""
         key = (i, tuple(neighbours))
         if key not in self._pair_columns:
-            self._pair_columns[key] = [(self.pair_index[(i, j)], self.pair_index[(j, i)])
-                                       for j in neighbours]
+            self._pair_columns[key] = (tuple(self.pair_index[(i, j)] for j in neighbours),
+                                       tuple(self.pair_index[(j, i)] for j in neighbours))
         return self._pair_columns[key]
 
     def add_status(self, s: VehicleStatus) -> None:
-        k, i = s.step, s.vehicle
-        self._scalars[k, i] = self._scalar_row(s)
-        self._counters[k, i] = self._counter_row(s)
-        row = self._vectors[k, i]
-        row[:3], row[3:] = s.position, s.desired
-        d = self.data
-        held_v, held_s, bound, link_s, link_a = (d["held"], d["held_sequence"], d["link_bound"],
-                                                 d["link_sequence"], d["link_assumption"])
-        for m, (held, link) in enumerate(self._columns(i, s.neighbours)):
-            held_v[k, held] = s.estimates[m]
-            held_s[k, held] = s.estimate_sequences[m]
-            bound[k, link] = s.link_bounds[m]
-            link_s[k, link] = s.link_sequences[m]
-            link_a[k, link] = s.link_assumptions[m]
-        if s.offset_estimates:
-            self._add_offsets(s)
+        self._held.append(s)
+        if len(self._held) >= STATUS_BLOCK:
+            self._store()
+
+    def _store(self) -> None:
+        """Write the statuses held into the arrays (a later one of the same vehicle and step
+        overwrites an earlier one, as if stored one by one)."""
+        block, self._held = self._held, []
+        if not block:
+            return
+        k = np.array([s.step for s in block], dtype=np.int64)
+        i = np.array([s.vehicle for s in block], dtype=np.int64)
+        if len(np.unique(k * len(self.names) + i)) < len(block):
+            # numpy leaves the order of repeated indices' writes open: the last status only
+            self._held = list({(s.step, s.vehicle): s for s in block}.values())
+            self._store()
+            return
+        self._scalars[k, i] = [self._scalar_row(s) for s in block]
+        self._counters[k, i] = [self._counter_row(s) for s in block]
+        self._vectors[k, i, :3] = [s.position for s in block]
+        self._vectors[k, i, 3:] = [s.desired for s in block]
+        self._store_pairs(block)
+        for s in block:
+            if s.offset_estimates:
+                self._add_offsets(s)
         self.filled[k, i] = True
+
+    def _store_pairs(self, block: list[VehicleStatus]) -> None:
+        """Per status and neighbour: what it holds (its columns), what its copy should hold."""
+        steps, held, link = [], [], []
+        for s in block:
+            columns = self._columns(s.vehicle, s.neighbours)
+            steps += [s.step] * len(columns[0])
+            held += columns[0]
+            link += columns[1]
+        d = self.data
+        d["held"][steps, held] = [v for s in block for v in s.estimates]
+        d["held_sequence"][steps, held] = [v for s in block for v in s.estimate_sequences]
+        d["link_bound"][steps, link] = [v for s in block for v in s.link_bounds]
+        d["link_sequence"][steps, link] = [v for s in block for v in s.link_sequences]
+        d["link_assumption"][steps, link] = [v for s in block for v in s.link_assumptions]
 
     def _add_offsets(self, s: VehicleStatus) -> None:
         """What the holder estimates of (its clock - the subject's), and the bound; the
@@ -169,6 +201,7 @@ class SeriesBuilder:
 
     def complete_steps(self) -> int:
         """How many leading steps hold every vehicle's status."""
+        self._store()
         incomplete = np.flatnonzero(~self.filled.all(axis=1))
         return int(incomplete[0]) if len(incomplete) else self.n_steps
     def add_frames(self, records) -> None:
@@ -178,6 +211,7 @@ class SeriesBuilder:
     def finish(self, steps: int | None = None) -> RunSeries:
         """The series of steps 0 .. steps - 1 (default: every step); each must be complete."""
         steps = self.n_steps if steps is None else steps
+        self._store()
         missing = np.argwhere(~self.filled[:steps])
         if len(missing):
             k, i = missing[0]
