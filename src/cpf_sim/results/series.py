@@ -178,6 +178,7 @@ class SeriesBuilder:
             steps += [s.step] * len(columns[0])
             held += columns[0]
             link += columns[1]
+        steps, held, link = (np.array(v, dtype=np.int64) for v in (steps, held, link))
         d = self.data
         d["held"][steps, held] = [v for s in block for v in s.estimates]
         d["held_sequence"][steps, held] = [v for s in block for v in s.estimate_sequences]
