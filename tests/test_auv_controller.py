@@ -347,6 +347,15 @@ def test_the_compiled_step_is_rk4_of_the_closed_loop(extra):
             generic = agent.project(rk4_step(lambda s, y, u=u: agent.dynamics(s, y, u),
                                              k * 0.05, x, 0.05))
             assert np.array_equal(stepped, generic)
+            # the step's one call (the status's outputs and the step) is the two, bit for bit
+            out, fused = agent.outputs_and_advance(k * 0.05, x, u, 0.05)
+            apart = agent.outputs(k * 0.05, x, u)
+            assert np.array_equal(fused, stepped)
+            for name in ("position", "desired", "orientation", "linear_velocity",
+                         "angular_velocity"):
+                assert np.array_equal(getattr(out, name), getattr(apart, name))
+            assert (out.pf_error, out.tracking_error, out.lyapunov, out.saturated) == \
+                (apart.pf_error, apart.tracking_error, apart.lyapunov, apart.saturated)
             x = stepped
 
 

@@ -614,3 +614,35 @@ def test_a_run_aborted_before_its_first_step_leaves_a_summary_and_no_figures(tmp
     assert summary["steps"] == 0 and summary["tx_total"] == 0
     assert (tmp_path / "summary.json").is_file() and (tmp_path / "series.npz").is_file()
     assert not list(tmp_path.glob("*.png"))
+
+
+def test_the_series_of_statuses_stored_by_block_in_any_order_is_the_runs():
+    """SeriesBuilder stores statuses a block at a time: the same series whatever the order
+    they come in, and of a vehicle and step given twice the later one (in one block or two)."""
+    import dataclasses
+    import random
+
+    from cpf_sim.results.series import STATUS_BLOCK, SeriesBuilder
+    sc = load_scenario(SCENARIO_DIR / "paper_auv3.yaml", t_final=10.0)
+    expected = run_inprocess(sc)[0]
+    runtimes, relay, statuses = sc.runtimes(), sc.relay(), []
+    for k in range(sc.n_steps):
+        inbox, sent = relay.due(k), []
+        for rt in runtimes:
+            out, status = rt.step(k, inbox.get(rt.index, []))
+            sent += out
+            statuses.append(status)
+        relay.submit(k, sent)
+    assert len(statuses) > 2 * STATUS_BLOCK
+    random.Random(5).shuffle(statuses)
+    forged = [dataclasses.replace(s, gamma=1e9, estimates=(7.0,) * len(s.estimates))
+              for s in (statuses[0], statuses[-1])]
+    given = [forged[0], *statuses[:-1], forged[1], statuses[-1]]    # the last of a pair wins
+    builder = SeriesBuilder(sc.names, sc.n_steps, sc.dt, sc.graph.edges)
+    for s in given:
+        builder.add_status(s)
+    assert builder.complete_steps() == sc.n_steps
+    series = builder.finish()
+    assert series.data.keys() == expected.data.keys()
+    for name, values in expected.data.items():
+        assert np.array_equal(series.data[name], values, equal_nan=True), name
