@@ -105,22 +105,16 @@ class VehicleRuntime:
         return sent, self._status(k, own, cs, v_tilde, out, report, held)
 
     def _status(self, k, own, cs, v_tilde, out, report, held) -> VehicleStatus:  # noqa: PLR0913
-        # the step's own values, assembled once into its status (a hot path: no wrapper object)
-        logic, t = self.logic, k * self.dt
+        # the step's own values, assembled once into its status: a hot path, so by position
+        # (36 keywords cost as much again as the record itself), in VehicleStatus's field order
+        logic, external = self.logic, self.external
         offsets, offset_bounds = logic.offset_report(own)
         return VehicleStatus(
-            step=k, t=t, vehicle=self.index, gamma=cs.gamma, gamma_dot=cs.gamma_dot,
-            v_tilde=v_tilde, omega_bar=cs.omega_bar, position=out.position, desired=out.desired,
-            orientation=out.orientation, linear_velocity=out.linear_velocity,
-            angular_velocity=out.angular_velocity, pf_error=out.pf_error,
-            tracking_error=out.tracking_error, lyapunov=out.lyapunov,
-            trigger_index=report.trigger_index, estimate_error=report.error,
-            estimate_bound=report.bound, threshold=report.threshold,
-            estimate_assumption=report.assumption,
-            neighbours=logic.neighbours, estimates=tuple(held),
-            estimate_sequences=logic.held_sequences(),
-            link_bounds=report.link_bounds, link_sequences=report.link_sequences,
-            link_assumptions=report.link_assumptions,
-            tx=logic.tx, echoes=logic.echoes, rx=logic.rx, rx_rejected=logic.rx_rejected,
-            saturated=out.saturated, offset_estimates=offsets, offset_bounds=offset_bounds,
-            odom_stale=self.external.stale_steps if self.external is not None else 0)
+            k, k * self.dt, self.index, cs.gamma, cs.gamma_dot, v_tilde, cs.omega_bar,
+            out.position, out.desired, out.orientation, out.linear_velocity,
+            out.angular_velocity, out.pf_error, out.tracking_error, out.lyapunov,
+            report.trigger_index, report.error, report.bound, report.threshold,
+            report.assumption, logic.neighbours, tuple(held), logic.held_sequences(),
+            report.link_bounds, report.link_sequences, report.link_assumptions,
+            logic.tx, logic.echoes, logic.rx, logic.rx_rejected, out.saturated, offsets,
+            offset_bounds, external.stale_steps if external is not None else 0)
