@@ -46,6 +46,7 @@ class VehicleRuntime:
                  noise_seed: tuple[int, ...] = (0,), clock: Clock = TRUE_TIME):
         self.index, self.agent, self.logic, self.gains = index, agent, logic, gains
         self.clock = clock              # the logic runs on it; the physics on true time
+        self._true_time = clock.is_true_time
         self.offset = float(offsets[index])
         self.neighbour_offsets = [float(offsets[j]) for j in logic.neighbours]
         self.dt, self.overrides = dt, overrides
@@ -53,8 +54,6 @@ class VehicleRuntime:
         self.rng = np.random.default_rng(list(noise_seed))
 
     def _override(self, t: float) -> float | None:
-        if not self.overrides:
-            return None
         for o in self.overrides:
             if o.active(t):
                 return o.rate
@@ -72,7 +71,8 @@ class VehicleRuntime:
 
     def step(self, k: int, inbox: list[Packet]) -> tuple[list[Packet], VehicleStatus]:
         t = k * self.dt
-        own = self.clock.local(t)       # this vehicle's time: every call to its logic uses it
+        # this vehicle's time: every call to its logic uses it
+        own = t if self._true_time else self.clock.local(t)
         logic, agent = self.logic, self.agent
         sent: list[Packet] = []
         if inbox:
@@ -80,7 +80,7 @@ class VehicleRuntime:
                 sent += logic.receive(own, p)
         logic.advance(own)
 
-        rate = self._override(t)
+        rate = self._override(t) if self.overrides else None
         if rate is not None and self._override(t - self.dt) is None:
             self.x = agent.hold_gamma_rate(self.x, rate)
         if self.external is not None:
@@ -97,32 +97,24 @@ class VehicleRuntime:
         cs = agent.coordination_state(t, self.x, u)
         sent += logic.transmit(own, cs, local)
         report = logic.report(own, cs.gamma, cs.gamma_dot, local)
-        status = self._status(k, own, cs, v_tilde, u, report, held)
-        if self.external is None:
-            self.x = agent.advance(t, self.x, u, self.dt)
+        if self.external is None:       # the status's outputs at x(t) and x(t + dt) at once
+            out, self.x = agent.outputs_and_advance(t, self.x, u, self.dt)
         else:
+            out = agent.outputs(t, self.x, u)
             self.x = self.external.advance(t, self.x, u, self.dt)
-        return sent, status
+        return sent, self._status(k, own, cs, v_tilde, out, report, held)
 
-    def _status(self, k, own, cs, v_tilde, u, report, held) -> VehicleStatus:  # noqa: PLR0913
-        # the step's own values, assembled once into its status (a hot path: no wrapper object)
-        logic, links, t = self.logic, report.links, k * self.dt
-        out = self.agent.outputs(t, self.x, u)
+    def _status(self, k, own, cs, v_tilde, out, report, held) -> VehicleStatus:  # noqa: PLR0913
+        # the step's own values, assembled once into its status: a hot path, so by position
+        # (36 keywords cost as much again as the record itself), in VehicleStatus's field order
+        logic, external = self.logic, self.external
         offsets, offset_bounds = logic.offset_report(own)
         return VehicleStatus(
-            step=k, t=t, vehicle=self.index, gamma=cs.gamma, gamma_dot=cs.gamma_dot,
-            v_tilde=v_tilde, omega_bar=cs.omega_bar, position=out.position, desired=out.desired,
-            orientation=out.orientation, linear_velocity=out.linear_velocity,
-            angular_velocity=out.angular_velocity, pf_error=out.pf_error,
-            tracking_error=out.tracking_error, lyapunov=out.lyapunov,
-            trigger_index=report.trigger_index, estimate_error=report.error,
-            estimate_bound=report.bound, threshold=report.threshold,
-            estimate_assumption=report.assumption,
-            neighbours=logic.neighbours, estimates=tuple(held),
-            estimate_sequences=logic.held_sequences(),
-            link_bounds=tuple([r.bound for r in links]),
-            link_sequences=tuple([r.sequence for r in links]),
-            link_assumptions=tuple([r.assumption for r in links]),
-            tx=logic.tx, echoes=logic.echoes, rx=logic.rx, rx_rejected=logic.rx_rejected,
-            saturated=out.saturated, offset_estimates=offsets, offset_bounds=offset_bounds,
-            odom_stale=self.external.stale_steps if self.external is not None else 0)
+            k, k * self.dt, self.index, cs.gamma, cs.gamma_dot, v_tilde, cs.omega_bar,
+            out.position, out.desired, out.orientation, out.linear_velocity,
+            out.angular_velocity, out.pf_error, out.tracking_error, out.lyapunov,
+            report.trigger_index, report.error, report.bound, report.threshold,
+            report.assumption, logic.neighbours, tuple(held), logic.held_sequences(),
+            report.link_bounds, report.link_sequences, report.link_assumptions,
+            logic.tx, logic.echoes, logic.rx, logic.rx_rejected, out.saturated, offsets,
+            offset_bounds, external.stale_steps if external is not None else 0)
