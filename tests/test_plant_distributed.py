@@ -155,7 +155,8 @@ def test_odometry_that_stops_in_an_async_run_holds_the_safe_command(run_dir):
     stale = np.diff(series.data["odom_stale"][:, 1], prepend=0) == 1
     counted = int(series.data["odom_stale"][-1, 1])
     assert summary["vehicles"]["robot2"]["odom_stale_steps"] == counted == stale.sum()
-    assert re.search(rf"stale odometry held the safe command at [^;]*\brobot2 {counted} steps",
+    # "at robot2 N steps", or "at robot2 N, robot3 M steps" when late steps found others stale
+    assert re.search(rf"stale odometry held the safe command at [^;]*\brobot2 {counted}(,| steps)",
                      result.stderr), result.stderr[-2000:]
     fresh = np.nonzero(~stale)[0]
     first = fresh[-1] + 1 if fresh.size else 0      # from here on, every step is stale
