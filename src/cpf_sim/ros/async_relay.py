@@ -14,7 +14,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import time
-from collections import Counter, defaultdict
+from collections import defaultdict
 
 from cpf_msgs.msg import CoordinationPacket, Delivery, RelayStats, VehicleStatus
 from rclpy.clock import Clock, ClockType
@@ -23,15 +23,13 @@ from rclpy.node import Node
 from cpf_coordination.links import RelayCounters
 from cpf_coordination.packets import BROADCAST
 from cpf_msgs_py import topics
-from cpf_msgs_py.acceptance import REASONS, PacketAcceptance
+from cpf_msgs_py.acceptance import REASONS
 from cpf_msgs_py.convert import time_msg
-from cpf_msgs_py.signing import BASE, Trust
+from cpf_msgs_py.signing import BASE
 from cpf_msgs_py.status_cdr import status_head
-from cpf_sim.keys.key_file import read_keys
-from cpf_sim.scenario.definition import load_run_scenario
 
 from .participant import ReadinessGate, Requirement, RunEnd
-from .relay import open_relay_endpoints
+from .relay import open_relay_endpoints, open_relay_node
 from .runtime import Process
 
 __all__ = ["AsyncRelayNode", "make_async_relay", "steady_clock", "TICKS_PER_STEP"]
@@ -45,17 +43,10 @@ class AsyncRelayNode(Node):
 
     def __init__(self):
         super().__init__("relay", start_parameter_services=False)
-        scenario = load_run_scenario(self.declare_parameter("scenario_file", "").value,
-                                     self.declare_parameter("base_dir", "").value)
-        self.keys = read_keys(self.declare_parameter("keys_file", "").value, scenario.names,
-                              base=True)
-        self.trust, self.last_step = Trust(self.keys, scenario.names), scenario.n_steps - 1
-        self.readers = 1 + int(self.declare_parameter("recorder", True).value)
-        self.names, self.dt, self.graph = scenario.names, scenario.dt, scenario.graph
+        scenario = open_relay_node(self)
+        self.graph = scenario.graph
         self.links = scenario.relay().links        # the launcher refused the acoustic channel
         self.counters = RelayCounters()
-        self.acceptance = PacketAcceptance(self.names, self.dt, self.keys)
-        self.rejected: Counter[str] = Counter()
         self.queue: list = []                      # (due ns, order, receiver, message)
         self.order = itertools.count()
         self.sequence = dict.fromkeys(self.names, -1)     # each inbox's last Delivery number

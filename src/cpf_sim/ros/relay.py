@@ -37,13 +37,7 @@ class RelayNode(Node):
 
     def __init__(self):
         super().__init__("relay", start_parameter_services=False)
-        scenario = load_run_scenario(self.declare_parameter("scenario_file", "").value,
-                                     self.declare_parameter("base_dir", "").value)
-        self.keys = read_keys(self.declare_parameter("keys_file", "").value, scenario.names,
-                              base=True)
-        self.trust, self.last_step = Trust(self.keys, scenario.names), scenario.n_steps - 1
-        self.readers = 1 + int(self.declare_parameter("recorder", True).value)
-        self.names, self.dt = scenario.names, scenario.dt
+        scenario = open_relay_node(self)
         self.relay = scenario.relay()
         self.step = 0                                   # next step to close
         self.acks: dict[int, dict[str, int]] = defaultdict(dict)   # step -> vehicle -> sent
@@ -56,8 +50,6 @@ class RelayNode(Node):
         self.monitor = DivergenceMonitor(scenario.divergence, scenario.graph.edges,
                                          scenario.offsets)
         self.errors: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self.acceptance = PacketAcceptance(self.names, self.dt, self.keys)
-        self.rejected: Counter[str] = Counter()           # by reason (RelayStats)
         # the acoustic channel: every vehicle's (position, attitude, body velocity) per step
         self.poses: dict[int, list] = defaultdict(lambda: [None] * len(self.names))
         self.closed_at = None          # wall time the last step closed (None: not started)
@@ -224,6 +216,21 @@ class RelayNode(Node):
             missing = [n for n in self.names
                        if n not in acks or self.counts[(k, n)] < acks[n]]
             self.publish_stats(k - 1, missing)
+
+
+def open_relay_node(relay: Node):
+    """What a relay node, lockstep or async, reads first: its scenario (returned), keys,
+    trust, vehicles, step, readers per vehicle, packet acceptance and refusal counts."""
+    scenario = load_run_scenario(relay.declare_parameter("scenario_file", "").value,
+                                 relay.declare_parameter("base_dir", "").value)
+    relay.keys = read_keys(relay.declare_parameter("keys_file", "").value, scenario.names,
+                           base=True)
+    relay.trust, relay.last_step = Trust(relay.keys, scenario.names), scenario.n_steps - 1
+    relay.readers = 1 + int(relay.declare_parameter("recorder", True).value)
+    relay.names, relay.dt = scenario.names, scenario.dt
+    relay.acceptance = PacketAcceptance(relay.names, relay.dt, relay.keys)
+    relay.rejected = Counter()                           # by reason (RelayStats)
+    return scenario
 
 
 def open_relay_endpoints(relay: Node) -> None:
