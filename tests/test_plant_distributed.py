@@ -213,12 +213,12 @@ def test_a_plant_node_on_the_wall_clock_follows_cmd_vel(ros_domain):
     assert first.header.frame_id == "odom" and first.child_frame_id == "robot1/base_link"
 
 
-def test_a_vehicle_of_its_own_host_drives_a_plant_process_over_the_topics(tmp_path,
-                                                                          ros_domain):
-    """robot1 joins from `run_vehicle.sh --plant external` and its plant is a process of its
-    own (the stand-in for a simulator: `python -m cpf_sim.ros.plant`); the run is still the
-    in-process run, bit for bit, and the plant ends with it."""
-    run_dir, domain, t_final = tmp_path / "run", ros_domain.domain_id, 3.0
+def run_robot1_remote_with_a_plant(tmp_path, ros_domain, t_final: float, clock: list[str],
+                                   plant_params: list[str]):
+    """The lab with robot1 joined by `run_vehicle.sh --plant external [clock]` and its plant
+    a process of its own (`python -m cpf_sim.ros.plant -p ...plant_params`): every process
+    exits 0 and is gone afterwards. Returns the run folder."""
+    run_dir, domain = tmp_path / "run", ros_domain.domain_id
     keys = tmp_path / "fleet"
     subprocess.run([str(ROOT / "scripts" / "cpf"), "keys", "create", str(keys), "--scenario",
                     LAB], cwd=ROOT, check=True, capture_output=True)
@@ -226,26 +226,37 @@ def test_a_vehicle_of_its_own_host_drives_a_plant_process_over_the_topics(tmp_pa
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
     vehicle = subprocess.Popen(
         [str(ROOT / "scripts" / "run_vehicle.sh"), LAB, "robot1", "--domain-id", str(domain),
-         "--keys", str(keys / "robot1.keys"), "--t-final", str(t_final), "--plant", "external"],
-        cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True, start_new_session=True)
+         "--keys", str(keys / "robot1.keys"), "--t-final", str(t_final), "--plant", "external",
+         *clock], cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True, start_new_session=True)
     plant = subprocess.Popen(
         [sys.executable, "-m", "cpf_sim.ros.plant", "--ros-args", "-r", "__ns:=/robot1",
          "-p", "vehicle:=robot1", "-p", f"scenario_file:={ROOT / LAB}",
-         "-p", f"t_final:={t_final}"],
+         *(a for param in plant_params for a in ("-p", param))],
         cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         result = run_launcher([LAB, "--mode", "distributed", "--remote", "robot1", "--keys",
                                str(keys / "base.keys"), "--domain-id", str(domain),
-                               "--t-final", str(t_final), "--out", str(run_dir)],
+                               "--t-final", str(t_final), "--out", str(run_dir), *clock],
                               timeout=300, cwd=ROOT)
         if result.returncode != 0:
             stop([vehicle, plant])
-        assert result.returncode == 0, (result.stderr, vehicle.stderr.read()[-3000:],
+        assert result.returncode == 0, (result.stderr[-3000:], vehicle.stderr.read()[-3000:],
                                         plant.stderr.read()[-3000:])
         assert vehicle.wait(timeout=120) == 0, vehicle.stderr.read()[-2000:]
         assert plant.wait(timeout=120) == 0, plant.stderr.read()[-2000:]
     finally:
         stop([vehicle, plant])
+    return run_dir
+
+
+def test_a_vehicle_of_its_own_host_drives_a_plant_process_over_the_topics(tmp_path,
+                                                                          ros_domain):
+    """robot1 joins from `run_vehicle.sh --plant external` and its plant is a process of its
+    own (the stand-in for a simulator: `python -m cpf_sim.ros.plant`); the run is still the
+    in-process run, bit for bit, and the plant ends with it."""
+    t_final = 3.0
+    run_dir = run_robot1_remote_with_a_plant(tmp_path, ros_domain, t_final, [],
+                                             [f"t_final:={t_final}"])
     distributed = RunSeries.load(run_dir / "series.npz")
     reference, _ = run_inprocess(load_scenario(ROOT / LAB, t_final=t_final))
     for field, array in reference.data.items():
@@ -257,34 +268,9 @@ def test_a_remote_vehicle_drives_a_plant_process_on_the_wall_clock(tmp_path, ros
     --clock async --time wall` and drives a plant process on its own timer (`-p timer:=true`)
     over the standard topics; every step is recorded, robot1 follows its path (its PF error falls),
     and the plant ends once its vehicle is gone."""
-    run_dir, domain, t_final = tmp_path / "run", ros_domain.domain_id, 10.0
-    keys = tmp_path / "fleet"
-    subprocess.run([str(ROOT / "scripts" / "cpf"), "keys", "create", str(keys), "--scenario",
-                    LAB], cwd=ROOT, check=True, capture_output=True)
-    ros_domain.release()                 # the run holds it now (--domain-id)
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
-    wall = ["--clock", "async", "--time", "wall"]
-    vehicle = subprocess.Popen(
-        [str(ROOT / "scripts" / "run_vehicle.sh"), LAB, "robot1", "--domain-id", str(domain),
-         "--keys", str(keys / "robot1.keys"), "--t-final", str(t_final), "--plant", "external",
-         *wall], cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    plant = subprocess.Popen(
-        [sys.executable, "-m", "cpf_sim.ros.plant", "--ros-args", "-r", "__ns:=/robot1",
-         "-p", "vehicle:=robot1", "-p", f"scenario_file:={ROOT / LAB}", "-p", "timer:=true"],
-        cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    try:
-        result = run_launcher([LAB, "--mode", "distributed", "--remote", "robot1", "--keys",
-                               str(keys / "base.keys"), "--domain-id", str(domain),
-                               "--t-final", str(t_final), "--out", str(run_dir), *wall],
-                              timeout=300, cwd=ROOT)
-        if result.returncode != 0:
-            stop([vehicle, plant])
-        assert result.returncode == 0, (result.stderr[-3000:], vehicle.stderr.read()[-3000:],
-                                        plant.stderr.read()[-3000:])
-        assert vehicle.wait(timeout=120) == 0, vehicle.stderr.read()[-2000:]
-        assert plant.wait(timeout=120) == 0, plant.stderr.read()[-2000:]
-    finally:
-        stop([vehicle, plant])
+    run_dir = run_robot1_remote_with_a_plant(tmp_path, ros_domain, 10.0,
+                                             ["--clock", "async", "--time", "wall"],
+                                             ["timer:=true"])
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["steps"] == 201 and summary["recording"]["complete"]
     assert summary["vehicles"]["robot1"]["timing"]["steps"] == 201
