@@ -1,14 +1,16 @@
 """A flooder on a run's ROS domain (spawned by tests/test_floods.py, and by hand to measure):
 
     python tests/flood.py --topic /cpf/step --type cpf_msgs/msg/Step --size 64 \
-        --seconds 10 [--count 200000] [--from-step K] [--best-effort] [--junk]
+        --seconds 10 [--count 200000] [--from-step K] [--readers N] [--best-effort] [--junk]
 
-It waits until the run steps (K steps, from /cpf/step), then publishes junk of `--size` bytes
-(a CDR header and bytes that are no tag of any key; for std_msgs/msg/String a valid String of
-that size; for nav_msgs/msg/Odometry a valid odometry 1 km off, whatever the size, unless
-`--junk`) on `--topic` as fast as it can, for at most `--seconds` and `--count` messages, and
-prints "FLOOD <json: sent, seconds, rate, all_acked>" on stdout (all_acked: every reader
-took every message within 5 s of the end). Both bounds hold whatever the run does.
+It waits until the run steps (K steps, from /cpf/step) and its writer has matched N readers
+(a message written before a reader matched is never that reader's), then publishes junk of
+`--size` bytes (a CDR header and bytes that are no tag of any key; for std_msgs/msg/String a
+valid String of that size; for nav_msgs/msg/Odometry a valid odometry 1 km off, whatever the
+size, unless `--junk`) on `--topic` as fast as it can, for at most `--seconds` and `--count`
+messages, and prints "FLOOD <json: sent, readers, seconds, rate, all_acked>" on stdout
+(all_acked: every reader took every message within 5 s of the end). Both bounds hold whatever
+the run does.
 """
 from __future__ import annotations
 
@@ -69,6 +71,7 @@ def main(argv=None) -> int:
     p.add_argument("--seconds", type=float, default=10.0)
     p.add_argument("--count", type=int, default=10**6, help="messages at most")
     p.add_argument("--from-step", type=int, default=50)
+    p.add_argument("--readers", type=int, default=0, help="matched readers to wait for")
     p.add_argument("--best-effort", action="store_true")
     p.add_argument("--junk", action="store_true", help="filler bytes whatever the type")
     args = p.parse_args(argv)
@@ -76,10 +79,13 @@ def main(argv=None) -> int:
     node = Flooder(args.topic, args.type, args.best_effort)
     loop = LeanLoop([node])
     deadline = time.monotonic() + 120.0
-    while node.step < args.from_step and time.monotonic() < deadline:
+    while (node.step < args.from_step or node.pub.get_subscription_count() < args.readers) \
+            and time.monotonic() < deadline:
         loop.spin_once(0.05)
     data = junk(args.type, args.size, args.junk)
-    print(f"flood: {args.topic} from step {node.step}", file=sys.stderr, flush=True)
+    readers = node.pub.get_subscription_count()
+    print(f"flood: {args.topic} from step {node.step}, {readers} readers", file=sys.stderr,
+          flush=True)
     start = time.monotonic()
     until, sent, blocked = start + args.seconds, 0, 0
     while sent < args.count and time.monotonic() < until:
@@ -91,8 +97,9 @@ def main(argv=None) -> int:
     took = time.monotonic() - start
     # what is still in its writer's history would die with it: give the readers 5 s more
     acked = node.pub.wait_for_all_acked(Duration(seconds=5.0))
-    print("FLOOD " + json.dumps({"sent": sent, "blocked": blocked, "seconds": round(took, 3),
-                                 "rate": round(sent / took), "all_acked": acked}), flush=True)
+    print("FLOOD " + json.dumps({"sent": sent, "readers": readers, "blocked": blocked,
+                                 "seconds": round(took, 3), "rate": round(sent / took),
+                                 "all_acked": acked}), flush=True)
     os._exit(0)         # no clean-up: its reliable writer may still hold samples nobody reads
 
 

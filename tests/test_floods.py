@@ -174,8 +174,9 @@ def test_forged_odometry_and_a_flood_on_no_run_topic_change_nothing_of_summary_j
     reference = inprocess_summary(tmp_path / "inprocess", SHORT)
     launch = Launch([*SHORT, "--clock", "realtime", "--rate", "4"], run_dir)   # 5 s of steps
     domain = launch.wait_for(r"ROS_DOMAIN_ID=(\d+)").group(1)
+    # the forged odometry waits for its reader, the recorder (a vehicle's odometry has no other)
     floods = [Flooder(domain, "--topic", "/auv1/odom", "--type", "nav_msgs/msg/Odometry",
-                      "--count", "50", "--from-step", "40"),
+                      "--count", "50", "--from-step", "40", "--readers", "1"),
               Flooder(domain, "--topic", "/cpf_evil/chatter", "--type", "std_msgs/msg/String",
                       "--size", str(256 * 1024), "--seconds", "4", "--from-step", "40")]
     try:
@@ -185,7 +186,7 @@ def test_forged_odometry_and_a_flood_on_no_run_topic_change_nothing_of_summary_j
         for f in floods:
             f.close()
     assert code == 0, err[-2000:]
-    assert sent[0]["sent"] == 50 and sent[1]["sent"] >= 1, sent
+    assert sent[0]["sent"] == 50 and sent[0]["readers"] >= 1 and sent[1]["sent"] >= 1, sent
     summary = json.loads((run_dir / "summary.json").read_text())
     assert run_facts(summary) == run_facts(reference)
     assert summary["recording"]["rejected"] == {} and summary["recording"]["complete"]
