@@ -12,11 +12,12 @@ the authentication tests, each a few times, against the live run. Holding no key
 - delivery: a forged Delivery for the next step on /auv2/inbox, holding the spoofed packet;
 - step: forged Steps for the next step, one with vehicles = ["evil"];
 - ack: an Ack spray naming the relay and every vehicle for the current and next steps;
-- status: a forged VehicleStatus on /auv3/status for step now + 30 with tx = 0;
+- status: a forged VehicleStatus for auv3, step now + 30 with tx = 0, on /auv3/status (where
+  an async run's vehicle writes it) and in a StatusBatch on /cpf/statuses (a lockstep run's);
 - control: a forged RunControl DONE, and a forged scenario (latched topics);
 - control_replay: genuine Step, Delivery and Ack messages published again, byte for byte;
 - malformed: packets with no wire form (sequence 2^40, step -5, receiver 300, kind 7), and
-  bytes that are no message at all on the packets, status, step and ack topics.
+  bytes that are no message at all on the packets, status, statuses, step and ack topics.
 
 With --seams, genuine messages moved across the seams between types, topics and runs:
 - confusion: a genuine Step, status and Ack republished on /cpf/control, a Step with zero
@@ -38,6 +39,7 @@ import argparse
 import contextlib
 import json
 import os
+import struct
 import sys
 import time
 from collections import Counter
@@ -49,21 +51,32 @@ from cpf_msgs.msg import (
     Delivery,
     RunControl,
     Scenario,
+    StatusBatch,
     Step,
     VehicleStatus,
 )
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 
 from cpf_coordination.auth import KeySet
 from cpf_coordination.packets import Kind, Packet
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import packet_to_msg
 from cpf_msgs_py.signing import BASE, Trust, sign_packet
+from cpf_msgs_py.status_batch import batch_pieces, batch_to_cdr
 from cpf_msgs_py.status_cdr import status_head
 from cpf_sim.ros.runtime import LeanLoop
 
 FAKE_TAG = [0xDE, 0xAD, 0xBE, 0xEF, 0, 1, 2, 3]
+
+
+def as_status_of(data: bytes, vehicle: int) -> bytes:
+    """`data` (zero-padded to a status head's length) with the head's vehicle index made
+    `vehicle`: a StatusBatch piece that claims to be that vehicle's status."""
+    end = 12 + struct.calcsize("<qQQdd3d4d3di")      # the head of status_cdr.status_head
+    out = bytearray(data) + bytes(max(0, end - len(data)))
+    struct.pack_into("<i", out, end - 4, vehicle)
+    return bytes(out)
 
 
 def forge(msg, topic: str, key: bytes, run: tuple[list[str], bytes], sender: str = BASE,
@@ -109,21 +122,27 @@ class Rogue(Node):
         self.inbox_pub = self.create_publisher(Delivery, topics.inbox_topic(second), lockstep)
         self.status_pub = self.create_publisher(VehicleStatus, topics.status_topic(third),
                                                 lockstep)
+        self.batch_pub = self.create_publisher(StatusBatch, topics.STATUSES, lockstep)
         self.step_pub = self.create_publisher(Step, topics.STEP, lockstep)
         self.ack_pub = self.create_publisher(Ack, topics.ACK, lockstep)
         self.control_pub = self.create_publisher(RunControl, topics.CONTROL, latched)
         self.scenario_pub = self.create_publisher(Scenario, topics.SCENARIO, latched)
-        self.create_subscription(Step, topics.STEP, self.on_step, lockstep, raw=True)
+        # it reads best effort: a reliable reader that dies holds a KEEP_ALL writer's samples
+        # until its lease ends, and after 5000 of them the writer, and the run, fails
+        watch = topics.watching_qos(latched=False)
+        self.create_subscription(Step, topics.STEP, self.on_step, watch, raw=True)
         self.create_subscription(CoordinationPacket, topics.packets_topic(first),
-                                 lambda b: self.keep("packet", b), lockstep, raw=True)
+                                 lambda b: self.keep("packet", b), watch, raw=True)
         self.create_subscription(Delivery, topics.inbox_topic(second),
-                                 lambda b: self.keep("delivery", b), lockstep, raw=True)
-        self.create_subscription(Ack, topics.ACK, lambda b: self.keep("ack", b), lockstep,
+                                 lambda b: self.keep("delivery", b), watch, raw=True)
+        self.create_subscription(Ack, topics.ACK, lambda b: self.keep("ack", b), watch,
                                  raw=True)
         self.create_subscription(VehicleStatus, topics.status_topic(first), self.on_status,
-                                 lockstep, raw=True)
+                                 watch, raw=True)
+        self.create_subscription(StatusBatch, topics.STATUSES, self.on_batch, watch,
+                                 raw=True)
         for kind, cls, topic, qos in [
-                ("delivery3", Delivery, topics.inbox_topic(third), lockstep),
+                ("delivery3", Delivery, topics.inbox_topic(third), watch),
                 ("control", RunControl, topics.CONTROL, latched),
                 ("scenario", Scenario, topics.SCENARIO, latched)]:
             self.create_subscription(cls, topic, lambda b, kind=kind: self.keep(kind, b), qos,
@@ -146,6 +165,15 @@ class Rogue(Node):
         if self.keep("status", data):
             with contextlib.suppress(ValueError):
                 self.step = max(self.step, status_head(data).step)
+
+    def on_batch(self, data: bytes) -> None:
+        """A lockstep run's statuses: the first vehicle's, as if read on its /<v>/status."""
+        if bytes(data) in self.own:          # its own batch, heard back
+            return
+        with contextlib.suppress(ValueError):
+            for piece in batch_pieces(data, len(self.vehicles)):
+                if status_head(piece).vehicle == 0:
+                    self.on_status(piece)
 
     def keep(self, kind: str, data: bytes) -> bool:
         """Keep a genuine message (not one of its own, heard back) to replay it later."""
@@ -178,9 +206,10 @@ class Rogue(Node):
             for who in [topics.RELAY, topics.RECORDER, *names]:
                 self.publish("ack", self.ack_pub, Ack(mac=FAKE_TAG, step=step, participant=who,
                                                       vehicles=names, deliveries=counts))
-        self.publish("status", self.status_pub, VehicleStatus(mac=FAKE_TAG, step=k + 30,
-                                                              vehicle=len(names) - 1,
-                                                              name=names[-1], tx=0))
+        forged = VehicleStatus(mac=FAKE_TAG, step=k + 30, vehicle=len(names) - 1,
+                               name=names[-1], tx=0)
+        self.publish("status", self.status_pub, forged)
+        self.publish("status", self.batch_pub, batch_to_cdr([serialize_message(forged)]))
         if round_ % 5 == 0:
             self.publish("control", self.control_pub, RunControl(
                 mac=FAKE_TAG, state=RunControl.DONE, last_step=k, reason="forged"))
@@ -189,7 +218,8 @@ class Rogue(Node):
             self.publish("malformed", self.packet_pub, CoordinationPacket(
                 mac=FAKE_TAG, sender=0, **{"step": k, "kind": 0, **bad}))
         junk = bytes((round_ * 37 + i * 11) % 256 for i in range(4 + round_ % 40))
-        for pub in (self.packet_pub, self.status_pub, self.step_pub, self.ack_pub):
+        for pub in (self.packet_pub, self.status_pub, self.batch_pub, self.step_pub,
+                    self.ack_pub):
             self.publish("malformed", pub, b"\x00\x01\x00\x00" + bytes(FAKE_TAG) + junk)
         for kind in ("step", "delivery", "ack"):
             if len(self.genuine[kind]) > 10:
@@ -212,8 +242,10 @@ class Rogue(Node):
             if g[kind]:
                 self.publish("confusion", control, g[kind][-1])
         if g["step"]:
+            padded = g["step"][-1] + bytes(8)
             self.publish("confusion", self.pub(topics.status_topic(first), VehicleStatus),
-                         g["step"][-1] + bytes(8))
+                         padded)
+            self.publish("confusion", self.batch_pub, batch_to_cdr([as_status_of(padded, 0)]))
         if g["control"]:
             self.publish("confusion", self.pub(topics.SCENARIO, Scenario), g["control"][-1])
         for kind, to in (("delivery", third), ("delivery3", second)):
@@ -223,6 +255,8 @@ class Rogue(Node):
         if g["status"]:
             self.publish("cross_topic", self.pub(topics.status_topic(second), VehicleStatus),
                          g["status"][-1])
+            self.publish("cross_topic", self.batch_pub,
+                         batch_to_cdr([as_status_of(g["status"][-1], 1)]))
 
     def run_facts(self) -> tuple[bytes, int] | None:
         """(the run's nonce, its last step), read from its latched scenario and control."""
@@ -252,8 +286,10 @@ class Rogue(Node):
             (topics.status_topic(second), VehicleStatus(step=k + 1, vehicle=1, name=second),
              second)]
         for topic, msg, sender in forged:
-            self.publish("holder", self.pub(topic, type(msg)),
-                         forge(msg, topic, key, (names, nonce), sender, spare=names[0]))
+            data = forge(msg, topic, key, (names, nonce), sender, spare=names[0])
+            self.publish("holder", self.pub(topic, type(msg)), data)
+            if isinstance(msg, VehicleStatus):
+                self.publish("holder", self.batch_pub, batch_to_cdr([data]))
 
     def other_run(self, recorded: dict[str, dict[int, bytes]]) -> None:
         """Another run's genuine messages (same keys): its end, and its next Step, Deliveries
@@ -307,7 +343,12 @@ def main(argv=None) -> int:
     rogue = Rogue(args.vehicles)
     loop = LeanLoop([rogue])
     deadline = time.monotonic() + 60.0
-    while rogue.step < args.from_step and time.monotonic() < deadline:
+    # from step K, and once its writers of the run's own topics matched the run's readers
+    # (the relay or a vehicle or the clock, and the recorder): what a writer sends before a
+    # reader matched it never reaches that reader
+    writers = (rogue.packet_pub, rogue.inbox_pub, rogue.step_pub, rogue.ack_pub)
+    while (rogue.step < args.from_step or any(w.get_subscription_count() < 2 for w in writers)) \
+            and time.monotonic() < deadline:
         loop.spin_once(0.05)
     print(f"rogue: attacking from step {rogue.step}", file=sys.stderr, flush=True)
     period = args.seconds / args.rounds

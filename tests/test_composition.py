@@ -96,24 +96,25 @@ def test_a_process_reads_step_once_and_each_vehicle_checks_its_own_tag(ros_domai
     context = rclpy.Context()
     rclpy.init(context=context)
 
-    def vehicle(name: str, steps=None) -> VehicleNode:
-        return VehicleNode(load_setup, steps, context=context, namespace=f"/{name}",
+    def vehicle(name: str, link=None) -> VehicleNode:
+        return VehicleNode(load_setup, link, context=context, namespace=f"/{name}",
                            parameter_overrides=[
                                Parameter("scenario_file", value=str(PAPER)),
                                Parameter("vehicle", value=name),
                                Parameter("keys_file", value=str(keys))])
     try:
         first = vehicle("auv1")
-        other = vehicle("auv3", first.steps)
-        assert first.steps.receivers == [first.on_step, other.on_step]
+        other = vehicle("auv3", first.link)
+        assert first.link.receivers == [first.on_step, other.on_step]
         assert first.count_subscribers(topics.STEP) == 1
+        assert first.count_publishers(topics.STATUSES) == 1
         nonce = bytes(16)
         for node in (first, other):
             node.trust.nonce = nonce          # a key file made ahead holds no nonce
         step0 = bytearray(Trust(KeySet(base.base, base.vehicles, nonce), names).seal(
             Step(step=0, t=0.0, vehicles=names, inbox_counts=[0, 0, 0]), topics.STEP))
         step0[16 + 8 * 2] ^= 1                 # auv3's link tag (the third) made wrong
-        first.steps.on_step(bytes(step0))
+        first.link.on_step(bytes(step0))
         assert first.done == 0                 # auv1 stepped on it
         assert other.done == -1 and other.runtime.logic.rejected["bad_mac"] == 1
     finally:

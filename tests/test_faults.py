@@ -45,6 +45,15 @@ def busy_reference():
     return series
 
 
+def long_busy_reference(busy_reference, t_final: int):
+    """The busy case in process for `t_final` s (100: `busy_reference`). A lockstep run as
+    fast as it goes of 300 s lasts long enough for a forger that joins late to attack it (the
+    busy case's 2000 steps take 1-3 s)."""
+    if t_final == 100:
+        return busy_reference
+    return run_inprocess(load_scenario(ROOT / PAPER, BUSY_SETS, t_final=float(t_final)))[0]
+
+
 @pytest.fixture
 def run_dir(tmp_path):
     out = tmp_path / "run"
@@ -144,27 +153,29 @@ ATTACKS = {"spoof", "next_sequence", "replay", "delivery", "step", "ack", "statu
            "control_replay", "malformed"}
 
 
-@pytest.mark.parametrize("clock, seconds, busy_loops", [
-    (["--clock", "realtime", "--rate", "5"], 8.0, 0), ([], 3.0, 0), ([], 3.0, 2)],
-    ids=["realtime", "lockstep", "lockstep-cores-busy"])
+@pytest.mark.parametrize("clock, seconds, busy_loops, t_final", [
+    (["--clock", "realtime", "--rate", "5"], 8.0, 0, 100), ([], 2.0, 0, 300),
+    ([], 2.0, 2, 300)], ids=["realtime", "lockstep", "lockstep-cores-busy"])
 def test_a_forger_holding_no_key_changes_neither_gamma_nor_tx(run_dir, busy_reference, clock,
-                                                             seconds, busy_loops):
+                                                             seconds, busy_loops, t_final):
     """Every attack of the fault campaign (docs/security.md), live (realtime × 5: 20 s of wall
-    time, the attacks in the
-    middle 8 s; lockstep: as fast as it goes, also with both cores kept busy by two busy loops
-    beside the run), and the run is the in-process run, bit for bit."""
+    time, the attacks in the middle 8 s; lockstep: as fast as it goes, for 300 s of sim time,
+    also with both cores kept busy by two busy loops beside the run, the attacks in 2 s from
+    step 300), and the run is the in-process run, bit for bit."""
+    reference = long_busy_reference(busy_reference, t_final)
     loops = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
              for _ in range(busy_loops)]
     try:
-        _forge_against_a_run(run_dir, busy_reference, clock, seconds)
+        _forge_against_a_run(run_dir, reference, clock, seconds, t_final)
     finally:
         for loop in loops:
             loop.kill()
             loop.wait()
 
 
-def _forge_against_a_run(run_dir: Path, busy_reference, clock: list[str], seconds: float):
-    launch = Launch([*BUSY, *clock], run_dir)
+def _forge_against_a_run(run_dir: Path, busy_reference, clock: list[str], seconds: float,
+                         t_final: int):
+    launch = Launch([*BUSY, "--t-final", str(t_final), *clock], run_dir)
     domain = launch.wait_for(r"ROS_DOMAIN_ID=(\d+)").group(1)
     rogue = subprocess.Popen(
         [sys.executable, str(ROOT / "tests" / "rogue.py"), "--vehicles", "auv1", "auv2", "auv3",
@@ -189,7 +200,7 @@ def _forge_against_a_run(run_dir: Path, busy_reference, clock: list[str], second
     np.testing.assert_array_equal(series.data["gamma"], busy_reference.data["gamma"])
     np.testing.assert_array_equal(series.data["tx"], busy_reference.data["tx"])
     summary = json.loads((run_dir / "summary.json").read_text())
-    assert summary["tx_total"] == len(busy_reference.packets) == 304
+    assert summary["tx_total"] == len(busy_reference.packets)
     assert summary["recording"]["complete"] is True
     # the relay refused the forged packets (bad tag) and the replays, and said so
     assert summary["rejected"]["bad_mac"] >= 1 and summary["rejected"]["replay"] >= 1
@@ -198,7 +209,7 @@ def _forge_against_a_run(run_dir: Path, busy_reference, clock: list[str], second
     for topic in ("bad_mac/auv1/packets", "replay/auv1/packets", "bad_mac/auv2/inbox",
                   "bad_mac/cpf/step", "bad_mac/cpf/ack", "bad_mac/auv3/status",
                   "bad_mac/cpf/control", "bad_mac/cpf/scenario", "replay/cpf/step",
-                  "malformed/auv1/packets"):
+                  "malformed/auv1/packets", "malformed/cpf/statuses"):
         assert f"/cpf/rejected/{topic}" in topics, sorted(topics)
     assert filed(summary)["replay"] >= 100 and filed(summary)["bad_mac"] >= 100
     # the vehicles refused forged Steps and Deliveries, and counted them

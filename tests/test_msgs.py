@@ -25,6 +25,7 @@ from cpf_msgs_py.schema import (  # noqa: E402
     ros2msg_schema,
     type_description_hash,
 )
+from cpf_msgs_py.status_batch import batch_pieces, batch_to_cdr
 from cpf_msgs_py.status_cdr import (  # noqa: E402
     odometry_to_cdr,
     path_to_cdr,
@@ -342,6 +343,35 @@ def test_a_step_is_read_in_place_for_each_vehicle_of_its_run():
 
 
 # --- the message definitions --------------------------------------------------------------------
+
+def test_a_status_batch_is_the_generated_class_and_gives_its_pieces_back_as_they_were():
+    """StatusBatch written by one join and read in place equals the generated class, for any
+    count and lengths (0 and lengths that leave the data unaligned included)."""
+    from cpf_msgs.msg import StatusBatch
+    rng = np.random.default_rng(7)
+    for n in range(6):
+        pieces = [rng.integers(0, 256, size=int(rng.integers(0, 40)), dtype=np.uint8).tobytes()
+                  for _ in range(n)]
+        data = batch_to_cdr(pieces)
+        assert data == serialize_message(StatusBatch(sizes=[len(x) for x in pieces],
+                                                     data=b"".join(pieces)))
+        assert batch_pieces(data, n) == pieces
+        assert batch_pieces(data + bytes(3), n) == pieces      # Fast CDR's trailing padding
+    real = serialize_message(VehicleStatusMsg(step=4, vehicle=1, name="auv2"))
+    assert status_head(batch_pieces(batch_to_cdr([real]), 3)[0]).step == 4
+
+
+@pytest.mark.parametrize("data, why", [
+    (b"\x00\x00\x00\x00" + bytes(12), "not a little-endian"),       # big-endian
+    (batch_to_cdr([b"a", b"b", b"c", b"d"]), "more than 3"),
+    (batch_to_cdr([b"abc"])[:-1], "sizes are not its data"),           # cut in the data
+    (batch_to_cdr([b"abc", b"de"])[:14], "cut short"),                # cut in the sizes
+    (b"\x00\x01\x00\x00" + struct.pack("<3I", 1, 5, 4) + bytes(5), "sizes are not its data"),
+], ids=["encoding", "too-many", "cut-data", "cut-sizes", "sizes-not-data"])
+def test_a_status_batch_that_is_not_one_is_refused(data, why):
+    with pytest.raises(ValueError, match=why):
+        batch_pieces(data, 3)
+
 
 def test_message_definitions():
     assert (CoordinationPacket.DATA, CoordinationPacket.ECHO, CoordinationPacket.BROADCAST) == \

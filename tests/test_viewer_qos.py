@@ -48,7 +48,8 @@ ALL, LAST = HistoryPolicy.KEEP_ALL, HistoryPolicy.KEEP_LAST
 # (DDS discovery does not carry the history: the graph reports UNKNOWN, depth 0)
 OFFERED = {
     "/auv1/packets": ((R, VOL), (ALL, None)),
-    "/auv1/status": ((R, VOL), (ALL, None)),
+    "/auv1/status": ((R, VOL), (LAST, topics.VIEWER_DEPTH)),
+    topics.STATUSES: ((R, VOL), (ALL, None)),
     "/auv1/odom": ((R, VOL), (LAST, topics.VIEWER_DEPTH)),
     "/auv1/path": ((R, TL), (LAST, 1)),
 }
@@ -76,7 +77,8 @@ def test_vehicle_topics_are_offered_with_lockstep_viewer_and_latched_qos(vehicle
     while not all(observer.get_publishers_info_by_topic(t) for t in OFFERED):
         assert time.monotonic() < deadline, "the vehicle's publishers never appeared"
         time.sleep(0.1)
-    publishers = {p.topic_name: p for p in (node.packets_pub, node.status_pub, node.odom_pub,
+    publishers = {p.topic_name: p for p in (node.packets_pub, node.status_pub,
+                                            node.link.status_pub, node.odom_pub,
                                             node.path_pub)}
     for topic, ((reliability, durability), (history, depth)) in OFFERED.items():
         (info,) = observer.get_publishers_info_by_topic(topic)
@@ -96,12 +98,12 @@ def test_topic_tools_read_volatile_topics_best_effort_and_latched_ones_reliable(
         time.sleep(0.1)
     chosen = {t: choose_qos(node=observer, topic=t) for t in OFFERED}
     assert {t: (q.reliability, q.durability) for t, q in chosen.items()} == {
-        "/auv1/packets": (BE, VOL), "/auv1/status": (BE, VOL), "/auv1/odom": (BE, VOL),
-        "/auv1/path": (R, TL)}
+        "/auv1/packets": (BE, VOL), "/auv1/status": (BE, VOL), topics.STATUSES: (BE, VOL),
+        "/auv1/odom": (BE, VOL), "/auv1/path": (R, TL)}
 
     flags = SimpleNamespace(qos_profile=None, qos_reliability="reliable", qos_durability=None,
                             qos_depth=None, qos_history=None)
-    assert choose_qos(node=observer, topic="/auv1/status", args=flags).reliability == R
+    assert choose_qos(node=observer, topic=topics.STATUSES, args=flags).reliability == R
 
 
 # -- a run with stalled viewers ---------------------------------------------------------------

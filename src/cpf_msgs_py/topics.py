@@ -19,6 +19,7 @@ TF = "/tf"                # the external plants' transforms odom -> <v>/base_lin
 TF_TYPE = "tf2_msgs/msg/TFMessage"
 RELAY_STATS = "/relay/stats"
 RELAY_FRAMES = "/relay/frames"   # acoustic channel: the frames decided at each step
+STATUSES = "/cpf/statuses"  # lockstep: a vehicle process's statuses of a step (StatusBatch)
 READY_STEP = -1           # Ack.step of the start-up handshake
 RECORDER = "recorder"     # participant name of the recorder in the handshake
 RELAY = "relay"
@@ -132,7 +133,7 @@ def run_topics(vehicles: list[str], *, tf: bool = False) -> list[tuple[str, str]
     out = [(CLOCK, "rosgraph_msgs/msg/Clock"), (STEP, "cpf_msgs/msg/Step"),
            (ACK, "cpf_msgs/msg/Ack"), (CONTROL, "cpf_msgs/msg/RunControl"),
            (SCENARIO, "cpf_msgs/msg/Scenario"), (RELAY_STATS, "cpf_msgs/msg/RelayStats"),
-           (RELAY_FRAMES, "cpf_msgs/msg/FrameLog")]
+           (RELAY_FRAMES, "cpf_msgs/msg/FrameLog"), (STATUSES, "cpf_msgs/msg/StatusBatch")]
     for v in vehicles:
         out += vehicle_topics(v)
     return out + [(TF, TF_TYPE)] if tf else out

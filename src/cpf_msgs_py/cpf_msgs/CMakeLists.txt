@@ -21,6 +21,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Scenario.msg"
   "msg/FrameRecord.msg"
   "msg/FrameLog.msg"
+  "msg/StatusBatch.msg"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 

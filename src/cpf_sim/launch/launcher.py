@@ -122,10 +122,15 @@ def _vehicle_processes(options: RunOptions, started_here: int) -> int:
     return math.ceil(started_here / options.per_process(started_here)) if started_here else 0
 
 
+def _run_vehicle_processes(options: RunOptions, started_here: int) -> int:
+    """The run's vehicle processes: this host's, and a remote vehicle's each."""
+    return _vehicle_processes(options, started_here) + len(options.remote)
+
+
 def _clock_parameters(options: RunOptions, started_here: int) -> list[str]:
-    """The ROS parameters of the base process's clock (`cpf_sim.ros.clock`): a lockstep
-    clock waits for one Step reader per vehicle process (a remote vehicle is one)."""
-    processes = _vehicle_processes(options, started_here) + len(options.remote)
+    """The ROS parameters of the base process's clock and relay (`cpf_sim.ros.base`): in
+    lockstep, each waits for one Step reader or StatusBatch writer per vehicle process."""
+    processes = _run_vehicle_processes(options, started_here)
     if options.clock is ClockMode.ASYNC:
         return ["-p", f"rate:={float(options.rate)}", *_async_parameters(options),
                 "-p", f"timeout:={float(options.step_timeout)}",
@@ -179,12 +184,17 @@ def _start_nodes(launch: Launch, scenario: Scenario, files: RunFiles, recording:
     (`options.per_process`; one: the single-vehicle command line, `-r __ns:=/NAME
     -p vehicle:=NAME`)."""
     recorder_flag = ("-p", f"recorder:={str(recording is not None).lower()}")
-    if recording is not None:
-        fd = files.keys.fd()
-        launch.start("recorder", files.args("cpf_sim.ros.recorder", "-p",
-                                            f"output:={recording}", keys_fd=fd), fds=(fd,))
     names = [n for n in scenario.names if n not in options.remote]
     per_process = options.per_process(len(names))
+    if recording is not None:
+        fd = files.keys.fd()
+        # a lockstep run's statuses: one StatusBatch writer per vehicle process
+        batches = 0 if options.clock is ClockMode.ASYNC \
+            else _run_vehicle_processes(options, len(names))
+        launch.start("recorder", files.args("cpf_sim.ros.recorder", "-p",
+                                            f"output:={recording}", "-p",
+                                            f"status_batches:={batches}", keys_fd=fd),
+                     fds=(fd,))
     module = "cpf_sim.ros.async_vehicle" if options.clock is ClockMode.ASYNC \
         else "cpf_sim.ros.vehicle"
     recorder_flag = (*recorder_flag, *_async_parameters(options))

@@ -29,7 +29,7 @@ from cpf_msgs_py.signing import BASE
 from cpf_msgs_py.status_cdr import status_head
 
 from .participant import ReadinessGate, Requirement, RunEnd
-from .relay import open_relay_endpoints, open_relay_node
+from .relay import open_relay_endpoints, open_relay_node, open_status_readers
 from .runtime import Process
 
 __all__ = ["AsyncRelayNode", "make_async_relay", "steady_clock", "TICKS_PER_STEP"]
@@ -57,6 +57,7 @@ class AsyncRelayNode(Node):
         self.last_stats = None
 
         open_relay_endpoints(self)
+        open_status_readers(self)
         self.create_timer(self.dt / TICKS_PER_STEP, self.forward)   # on ROS time
         self.create_timer(STATS_PERIOD_S, self.publish_stats, clock=steady_clock())
 

@@ -21,6 +21,7 @@ from rclpy.serialization import deserialize_message
 from cpf_coordination.config import ConfigError
 from cpf_msgs_py import topics
 from cpf_msgs_py.signing import BASE
+from cpf_msgs_py.status_batch import batch_pieces
 from cpf_msgs_py.status_cdr import status_head
 from cpf_msgs_py.yaml_dump import MessageTypeError, get_message_class
 from cpf_sim.keys.key_file import read_keys
@@ -51,6 +52,7 @@ class _Topic:
     channel: int = 0                 # MCAP channel id, 0 until the first message
     last: bytes | None = None        # status topics: the last genuine message received
     on_genuine: object = None        # called with each message that passes the run's rules
+    callback: object = None          # what its subscription calls: (data, info)
 
 
 class RecorderNode(Node):
@@ -68,6 +70,9 @@ class RecorderNode(Node):
         self.quiet_s = float(self.declare_parameter("quiet_s", 0.5).value)
         self.finish_timeout_s = float(self.declare_parameter("finish_timeout_s", 30.0).value)
         flush_s = float(self.declare_parameter("flush_s", 0.5).value)
+        # writers of /cpf/statuses (lockstep: one per vehicle process); 0: an async run, whose
+        # vehicles write their /<v>/status
+        self.status_batches = int(self.declare_parameter("status_batches", 0).value)
         self.scenario = load_run_scenario(file, base_dir)
         keys_file = self.declare_parameter("keys_file", "").value
         self.names = self.scenario.names
@@ -118,7 +123,12 @@ class RecorderNode(Node):
         """A writer on every run topic but /tf (a robot's driver or a simulator in place of the
         plant node may publish none), and the clock's Ack reader in the graph."""
         out = [Requirement(f"a writer of {t.name}", t.sub.get_publisher_count, 1)
-               for t in self.topics.values() if t.sub is not None and t.name != topics.TF]
+               for t in self.topics.values() if t.sub is not None
+               and t.name not in (topics.TF, topics.STATUSES)]
+        if self.status_batches:
+            out.append(Requirement(f"{self.status_batches} writers of {topics.STATUSES}",
+                                   self.topics[topics.STATUSES].sub.get_publisher_count,
+                                   self.status_batches))
         out.append(Requirement(f"a subscriber of {topics.ACK} (the clock)",
                                lambda: len(self.ack_readers(others_only=True)), 1))
         return out
@@ -140,8 +150,17 @@ class RecorderNode(Node):
             t.on_genuine = lambda data, t=t, v=vehicle: self._on_status(t, v, data)
         elif vehicle is not None:                                       # its packets
             t.on_genuine = lambda data, v=vehicle: self.progress.packet(v)
-        callback = self._viewer_callback(t) if name in self.viewer else self._callback(t)
-        t.sub = self.create_subscription(cls, name, callback, qos, raw=True)
+        if name == topics.STATUSES:
+            callback = self._batch_callback(t)
+        elif name in self.viewer:
+            callback = self._viewer_callback(t)
+        else:
+            callback = self._callback(t)
+        t.callback = callback
+        # a lockstep run's statuses come in the StatusBatches: a reader of /<v>/status would
+        # make every vehicle write it as well (it writes it while it is read, for tools)
+        if not (self.status_batches and name in self.status_topics):
+            t.sub = self.create_subscription(cls, name, callback, qos, raw=True)
 
     def _callback(self, t: _Topic):
         """Write every genuine message; one that fails the run's rules (a forged or replayed
@@ -166,6 +185,39 @@ class RecorderNode(Node):
                   info["source_timestamp"] or stamp)
             if not verdict and t.on_genuine is not None:
                 t.on_genuine(data)
+        return on_message
+
+    def _batch_callback(self, t: _Topic):
+        """A vehicle process's StatusBatch: each piece goes to the status topic of the vehicle
+        its head names, as if it came on `/<v>/status` (the same checks, and the recording
+        holds it there). A batch that is not one, or a piece of no vehicle, is refused,
+        counted, and stored within the bound under `/cpf/rejected/malformed/cpf/statuses`."""
+        write, open_channel, now = self.writer.write, self._open_channel, time.time_ns
+        keep, count, most = self.bound.keep, self.floods.count, len(self.names)
+        topic_of, status_topics = self.topics, self.status_topics     # those made after it
+
+        def refuse(data, info):
+            count(t.name)
+            if keep("malformed", t.name, len(data)):
+                target = self._filed(f"{topics.REJECTED}/malformed", t)
+                stamp = info["received_timestamp"] or now()
+                write(target.channel or open_channel(target), data, stamp,
+                      info["source_timestamp"] or stamp)
+
+        def on_message(data, info):
+            try:
+                pieces = batch_pieces(data, most)
+            except ValueError:
+                return refuse(data, info)
+            for piece in pieces:
+                try:
+                    i = status_head(piece).vehicle
+                except ValueError:
+                    i = -1
+                if 0 <= i < most:
+                    topic_of[status_topics[i]].callback(piece, info)
+                else:
+                    refuse(piece, info)
         return on_message
 
     def _viewer_callback(self, t: _Topic):

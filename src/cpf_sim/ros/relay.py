@@ -2,7 +2,8 @@
 
 It only moves data: scheduling is the scenario's medium (`cpf_coordination.links.Relay` or the
 acoustic channel), the very object the in-process runner uses. A vehicle's status k
-acknowledges step k, announces its packets and gives its position; with all of them in, the
+acknowledges step k, announces its packets and gives its position (each vehicle process
+writes its vehicles' statuses of a step in one StatusBatch); with all of them in, the
 relay publishes the Deliveries due at k+1 (the senders' messages, unchanged), the acoustic
 frames decided, and Ack{k} (docs/architecture.md, "One step, through both runners").
 It runs in the base process, beside the clock (`cpf_sim.ros.base`).
@@ -14,7 +15,15 @@ import time
 from collections import Counter, defaultdict
 
 import numpy as np
-from cpf_msgs.msg import Ack, CoordinationPacket, Delivery, FrameLog, RelayStats, VehicleStatus
+from cpf_msgs.msg import (
+    Ack,
+    CoordinationPacket,
+    Delivery,
+    FrameLog,
+    RelayStats,
+    StatusBatch,
+    VehicleStatus,
+)
 from rclpy.node import Node
 
 from cpf_coordination.links import kinematics
@@ -23,6 +32,7 @@ from cpf_msgs_py import topics
 from cpf_msgs_py.acceptance import REASONS, PacketAcceptance
 from cpf_msgs_py.convert import frame_log_msg, packet_to_msg, time_msg
 from cpf_msgs_py.signing import BASE, Trust
+from cpf_msgs_py.status_batch import batch_pieces
 from cpf_msgs_py.status_cdr import StatusHead, status_head
 from cpf_sim.keys.key_file import read_keys
 from cpf_sim.scenario.definition import load_run_scenario
@@ -56,11 +66,16 @@ class RelayNode(Node):
         self.last_stats = None
 
         open_relay_endpoints(self)
+        # one status writer per vehicle process (a remote vehicle is one; 0: one per vehicle)
+        self.status_writers = (self.declare_parameter("vehicle_processes", 0).value
+                               or len(self.names))
+        self.batch_sub = self.create_subscription(StatusBatch, topics.STATUSES, self.on_batch,
+                                                  topics.lockstep_qos(), raw=True)
         self.create_timer(0.25, self.report_waiting)
 
     def needed(self) -> list[Requirement]:
         """Every endpoint matched: inboxes and stats read by their vehicle or the clock (and the
-        recorder), every vehicle's packets and status written."""
+        recorder), every vehicle's packets written, and the statuses by every vehicle process."""
         out = [Requirement(f"{topics.inbox_topic(n)} readers", p.get_subscription_count,
                            self.readers) for n, p in self.inbox_pubs.items()]
         out.append(Requirement(f"{topics.RELAY_STATS} readers",
@@ -69,7 +84,9 @@ class RelayNode(Node):
             out.append(Requirement(f"{topics.RELAY_FRAMES} readers",
                                    self.frames_pub.get_subscription_count, 1))
         out += [Requirement(f"{s.topic_name} writer", s.get_publisher_count, 1)
-                for s in self.packet_subs + self.status_subs]
+                for s in self.packet_subs]
+        out.append(Requirement(f"{topics.STATUSES} writers", self.batch_sub.get_publisher_count,
+                               self.status_writers))
         return out
 
     def on_packet(self, vehicle: str, msg: CoordinationPacket) -> None:
@@ -81,6 +98,25 @@ class RelayNode(Node):
         self.messages[p] = msg
         self.counts[(msg.step, vehicle)] += 1
         self.try_close()
+
+    def on_batch(self, data: bytes) -> None:
+        """A vehicle process's StatusBatch: each piece is taken as the status of the vehicle
+        its head names, so its tag is checked with that vehicle's key (a piece forged for
+        another vehicle fails there); a batch that is not one is refused whole."""
+        try:
+            pieces = batch_pieces(data, len(self.names))
+        except ValueError:
+            self.rejected["malformed"] += 1
+            return
+        for piece in pieces:
+            try:
+                i = status_head(piece).vehicle
+            except ValueError:
+                i = -1
+            if 0 <= i < len(self.names):
+                self.on_status(self.names[i], piece)
+            else:
+                self.rejected["malformed"] += 1
 
     def on_status(self, vehicle: str, data: bytes) -> None:
         # the head holds all the relay needs: decoding the whole status every step would cost
@@ -235,8 +271,9 @@ def open_relay_node(relay: Node):
 
 def open_relay_endpoints(relay: Node) -> None:
     """The endpoints of a relay node, lockstep or async (each vehicle's inbox writer and
-    packets and status readers, the Ack, RelayStats and FrameLog writers), as its attributes;
-    its callbacks are `relay.on_packet(vehicle, msg)` and `relay.on_status(vehicle, bytes)`."""
+    packets reader, the Ack, RelayStats and FrameLog writers), as its attributes; its
+    callback is `relay.on_packet(vehicle, msg)`. (The statuses: a lockstep relay reads
+    /cpf/statuses, an async one `open_status_readers`.)"""
     lockstep = topics.lockstep_qos()
     relay.inbox_pubs = {n: relay.create_publisher(Delivery, topics.inbox_topic(n), lockstep)
                         for n in relay.names}
@@ -248,9 +285,15 @@ def open_relay_endpoints(relay: Node) -> None:
         relay.create_subscription(CoordinationPacket, topics.packets_topic(n),
                                   lambda m, n=n: relay.on_packet(n, m), lockstep)
         for n in relay.names]
+
+
+def open_status_readers(relay: Node) -> None:
+    """An async relay's reader of each vehicle's /<v>/status (`relay.status_subs`), whose
+    callback is `relay.on_status(vehicle, bytes)`."""
     relay.status_subs = [
         relay.create_subscription(VehicleStatus, topics.status_topic(n),
-                                  lambda m, n=n: relay.on_status(n, m), lockstep, raw=True)
+                                  lambda m, n=n: relay.on_status(n, m), topics.lockstep_qos(),
+                                  raw=True)
         for n in relay.names]
 
 

@@ -9,9 +9,10 @@ scenario and joined to it.
 The second form composes several vehicles in one process (`--vehicles-per-process`): each is
 its own node, in its own namespace `/<name>` with its own `vehicle` parameter (a per-node
 override; the process-wide `-p` parameters are the run's, common to all), on one loop. Only
-the process is shared, and its one Step reader (`StepSubscription`: each vehicle still checks
-its own tag of each Step): its topics, readiness announcement and mathematics are each
-vehicle's own, so the run is the same whatever the grouping. A vehicle with `plant: external`
+the process is shared, with its one Step reader and status writer (`ProcessLink`: each
+vehicle still checks its own tag of each Step and seals its own status): its topics,
+readiness announcement and mathematics are each vehicle's own, so the run is the same
+whatever the grouping. A vehicle with `plant: external`
 gets its plant node (`cpf_sim.ros.plant`) in the same process, talking to it over its standard
 topics.
 """
@@ -105,9 +106,9 @@ def vehicle_process(nodes: list, *, timer: bool = False) -> Process:
 
 def make_vehicles(names: list[str]) -> Process:
     """The lockstep vehicles `names` (none: the single-vehicle form), on the first one's
-    Step reader (`StepSubscription`)."""
+    Step reader and status writer (`ProcessLink`)."""
     first = VehicleNode(load_setup, **node_names(names[0] if names else None))
-    return vehicle_process([first, *(VehicleNode(load_setup, first.steps, **node_names(n))
+    return vehicle_process([first, *(VehicleNode(load_setup, first.link, **node_names(n))
                                      for n in names[1:])])
 
 

@@ -45,7 +45,7 @@ class AsyncVehicleNode(VehicleNodeBase):
         self.step_sub = self.create_subscription(Step, topics.STEP, self.on_start,
                                                  topics.lockstep_qos(), raw=True)
         self.warm_up()
-        self.needed = self.endpoints(self.step_sub)
+        self.needed = self.endpoints(self.step_sub, self.status_pub)
 
     def warm_up(self) -> None:
         """A throwaway copy steps once and its messages are built, tagged and serialized, so

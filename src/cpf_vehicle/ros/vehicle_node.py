@@ -1,12 +1,14 @@
-"""The vehicle node: one vehicle of a lockstep run. It only moves data; the vehicle's
-mathematics is `VehicleRuntime.step`, the same call the in-process runner makes.
+"""The vehicle node: one vehicle of a lockstep run. It only moves data; the vehicle's mathematics
+is `VehicleRuntime.step`, the same call the in-process runner makes.
 
 On Step k it waits until the relay's Delivery for step k holds the announced packets, runs the
 step, publishes its packets (tagged k and signed with its key), then its status k, which
-acknowledges step k to the relay, and odometry. Every message it reads must carry the base's
-tag for this vehicle, topic and run (its link key: `cpf_msgs_py.signing`), and a Delivery must
-name it; the packets in a Delivery are those the relay found to carry their sender's tag. The
-rest is refused and counted (docs/interfaces.md, "Authentication").
+acknowledges step k to the relay, and odometry. The status, signed with its key, goes out in
+its process's StatusBatch of step k (`ProcessLink`), once every vehicle of the process ran k.
+Every message it reads must carry the base's tag for this vehicle, topic and run (its link key:
+`cpf_msgs_py.signing`), and a Delivery must name it; the packets in a Delivery are those the
+relay found to carry their sender's tag. The rest is refused and counted (docs/interfaces.md,
+"Authentication").
 """
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from cpf_msgs.msg import CoordinationPacket, Delivery, Step, VehicleStatus
+from cpf_msgs.msg import CoordinationPacket, Delivery, StatusBatch, Step, VehicleStatus
 from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 
@@ -22,6 +24,7 @@ from cpf_coordination.auth import KeySet
 from cpf_msgs_py import topics
 from cpf_msgs_py.convert import packet_to_msg
 from cpf_msgs_py.signing import BASE, Trust
+from cpf_msgs_py.status_batch import batch_to_cdr
 from cpf_msgs_py.status_cdr import odometry_to_cdr, path_to_cdr, status_to_cdr
 from cpf_msgs_py.step_cdr import StepHead, StepReader
 from cpf_vehicle.runtime import VehicleRuntime
@@ -29,7 +32,7 @@ from cpf_vehicle.runtime import VehicleRuntime
 from .inbox import lockstep_step
 from .plant_link import PlantLink
 
-__all__ = ["VehicleSetup", "VehicleNodeBase", "StepSubscription", "VehicleNode"]
+__all__ = ["VehicleSetup", "VehicleNodeBase", "ProcessLink", "VehicleNode"]
 
 
 @dataclass(frozen=True)
@@ -50,9 +53,11 @@ SetupLoader = Callable[[str, str, str, str], VehicleSetup]
 
 class VehicleNodeBase(Node):
     """What the vehicle nodes of both clocks share (this one and the async run's
-    `AsyncVehicleNode`): the run's parameters and setup, the keys, the packets, status,
-    odometry and path writers, the inbox reader, the external plant's link, and the endpoints
-    the readiness gate waits for (`needed`, given the node's Step subscription)."""
+    `AsyncVehicleNode`): the run's parameters and setup, the keys, the packets, odometry and
+    path writers, the status writer of `/<v>/status` (the run's in an async run; in lockstep
+    the statuses go in the process's StatusBatch, and this topic is for tools and viewers),
+    the inbox reader, the external plant's link, and the endpoints the readiness gate waits
+    for (`endpoints`)."""
 
     def __init__(self, load_setup: SetupLoader, *, asynchronous: bool, **node_kwargs):
         super().__init__("vehicle", start_parameter_services=False, **node_kwargs)
@@ -76,7 +81,10 @@ class VehicleNodeBase(Node):
         lockstep = topics.lockstep_qos()
         self.packets_pub = self.create_publisher(CoordinationPacket,
                                                  topics.packets_topic(self.vehicle), lockstep)
-        self.status_pub = self.create_publisher(VehicleStatus, self.status_topic, lockstep)
+        # the run's in an async run; in lockstep a viewer's (D39), which must never hold the
+        # run back, as the odometry's
+        self.status_pub = self.create_publisher(
+            VehicleStatus, self.status_topic, lockstep if asynchronous else topics.viewer_qos())
         # an external plant publishes the odometry (the vehicle reads it); else the vehicle
         self.plant = (PlantLink(self, self.runtime, self.vehicle, self.on_odometry,
                                 asynchronous=asynchronous)
@@ -91,10 +99,11 @@ class VehicleNodeBase(Node):
         # relay + recorder read packets and statuses; the clock and the recorder the ready Ack
         self.readers = 1 + int(recorder)
 
-    def endpoints(self, step_sub) -> list[tuple]:
-        """What must be matched before the vehicle is ready, `step_sub` reading the Steps."""
+    def endpoints(self, step_sub, status_pub) -> list[tuple]:
+        """What must be matched before the vehicle is ready, `step_sub` reading the Steps and
+        `status_pub` writing the statuses."""
         return [("packet readers", self.packets_pub.get_subscription_count, self.readers),
-                ("status readers", self.status_pub.get_subscription_count, self.readers),
+                ("status readers", status_pub.get_subscription_count, self.readers),
                 (f"a {topics.STEP} writer", step_sub.get_publisher_count, 1),
                 ("an inbox writer", self.inbox_sub.get_publisher_count, 1),
                 *(self.plant.needed if self.plant is not None else ())]
@@ -120,35 +129,50 @@ class VehicleNodeBase(Node):
             self.packets_pub.publish(m)
 
 
-class StepSubscription:
-    """The process's one reader of /cpf/step, which hands each Step's bytes to every vehicle
-    node of the process in turn (`receivers`, their `on_step`): each still checks its own link
-    tag and reads its own inbox count, but the middleware delivers one sample per process
-    instead of one per vehicle, and the clock's writer serves one reader per process."""
+class ProcessLink:
+    """A lockstep vehicle process's one reader of /cpf/step and one writer of /cpf/statuses.
+    It hands each Step's bytes to every vehicle node of the process in turn (`receivers`,
+    their `on_step`): each still checks its own link tag and reads its own inbox count. And it
+    writes the statuses of step k, each sealed by its own vehicle, in one StatusBatch once
+    every vehicle of the process gave its own (`add_status`). So the middleware carries one
+    Step sample and one status sample a step per process, not one per vehicle (D37, D39)."""
 
     def __init__(self, node: Node):
         self.receivers: list[Callable[[bytes], None]] = []
-        self.sub = node.create_subscription(Step, topics.STEP, self.on_step,
-                                            topics.lockstep_qos(), raw=True)
+        qos = topics.lockstep_qos()
+        self.sub = node.create_subscription(Step, topics.STEP, self.on_step, qos, raw=True)
+        self.status_pub = node.create_publisher(StatusBatch, topics.STATUSES, qos)
+        self.statuses: list[bytes] = []        # of the step being run: one step at a time
 
     def on_step(self, data: bytes) -> None:
         for receive in self.receivers:
             receive(data)
 
+    def add_status(self, sealed: bytes) -> None:
+        """A vehicle's sealed status of the step; the batch goes out with the last one (Step
+        k+1 comes only after every status of k is in, so one step is in flight). Padded with
+        zeros to 4 bytes, as the middleware delivers a message of its own (the tag leaves
+        trailing zeros out), so a piece is byte for byte what `/<v>/status` would carry."""
+        self.statuses.append(sealed + bytes(-len(sealed) % 4))
+        if len(self.statuses) == len(self.receivers):
+            self.status_pub.publish(batch_to_cdr(self.statuses))
+            self.statuses = []
+
 
 class VehicleNode(VehicleNodeBase):
     """One vehicle of a lockstep run, in the namespace of its name (`/<vehicle>/...`).
-    `steps`: the process's Step reader, made by its first vehicle (None: this one makes it)."""
+    `link`: the process's Step reader and status writer, made by its first vehicle (None: this
+    one makes it)."""
 
-    def __init__(self, load_setup: SetupLoader, steps: StepSubscription | None = None,
+    def __init__(self, load_setup: SetupLoader, link: ProcessLink | None = None,
                  **node_kwargs):
         super().__init__(load_setup, asynchronous=False, **node_kwargs)
         self.step_reader = StepReader(self.setup.names, self.vehicle)  # a Step read in place
         self.pending: StepHead | None = None
         self.inbox: dict[int, list] = {}
-        self.steps = steps if steps is not None else StepSubscription(self)
-        self.steps.receivers.append(self.on_step)
-        self.needed = self.endpoints(self.steps.sub)
+        self.link = link if link is not None else ProcessLink(self)
+        self.link.receivers.append(self.on_step)
+        self.needed = self.endpoints(self.link.sub, self.link.status_pub)
 
     def on_step(self, data: bytes) -> None:
         if len(data) > self.step_bytes:
@@ -192,8 +216,10 @@ class VehicleNode(VehicleNodeBase):
             self.plant.publish(step.step * self.dt)
         self.publish_packets(sent, step.step)
         # step k is done
-        self.status_pub.publish(self.trust.seal_cdr(status_to_cdr(status, self.vehicle),
-                                                    VehicleStatus, self.status_topic,
-                                                    self.vehicle))
+        sealed = bytes(self.trust.seal_cdr(status_to_cdr(status, self.vehicle), VehicleStatus,
+                                           self.status_topic, self.vehicle))
+        self.link.add_status(sealed)
+        if self.status_pub.get_subscription_count():    # a tool or viewer reads it (D39)
+            self.status_pub.publish(sealed)
         if self.odom_pub is not None and step.step % self.odom_every == 0:
             self.odom_pub.publish(odometry_to_cdr(status, self.vehicle))
