@@ -25,7 +25,7 @@ from cpf_msgs_py.schema import (  # noqa: E402
     ros2msg_schema,
     type_description_hash,
 )
-from cpf_msgs_py.status_batch import batch_pieces, batch_to_cdr
+from cpf_msgs_py.status_batch import batch_pieces, batch_statuses, batch_to_cdr
 from cpf_msgs_py.status_cdr import (  # noqa: E402
     odometry_to_cdr,
     path_to_cdr,
@@ -359,6 +359,10 @@ def test_a_status_batch_is_the_generated_class_and_gives_its_pieces_back_as_they
         assert batch_pieces(data + bytes(3), n) == pieces      # Fast CDR's trailing padding
     real = serialize_message(VehicleStatusMsg(step=4, vehicle=1, name="auv2"))
     assert status_head(batch_pieces(batch_to_cdr([real]), 3)[0]).step == 4
+    # each piece with the vehicle its head names; -1 for one of no vehicle or no status
+    stray = serialize_message(VehicleStatusMsg(step=4, vehicle=3, name="auv4"))
+    assert batch_statuses(batch_to_cdr([real, stray, b"junk"]), 3) == [
+        (1, real), (-1, stray), (-1, b"junk")]
 
 
 @pytest.mark.parametrize("data, why", [

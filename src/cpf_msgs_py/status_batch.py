@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import struct
 
-__all__ = ["batch_to_cdr", "batch_pieces"]
+from .status_cdr import status_head
+
+__all__ = ["batch_to_cdr", "batch_pieces", "batch_statuses"]
 
 _HEADER = b"\x00\x01\x00\x00"
 _U32 = struct.Struct("<I")
@@ -47,4 +49,18 @@ def batch_pieces(data: bytes, most: int) -> list[bytes]:
     for size in sizes:
         out.append(data[pos:pos + size])
         pos += size
+    return out
+
+
+def batch_statuses(data: bytes, vehicles: int) -> list[tuple[int, bytes]]:
+    """(the vehicle index its head names, the piece) of each piece of a StatusBatch of a run
+    of `vehicles`, the index -1 for a piece that names none or is no status; ValueError for
+    bytes that are no StatusBatch (`batch_pieces`)."""
+    out = []
+    for piece in batch_pieces(data, vehicles):
+        try:
+            i = status_head(piece).vehicle
+        except ValueError:
+            i = -1
+        out.append((i if 0 <= i < vehicles else -1, piece))
     return out

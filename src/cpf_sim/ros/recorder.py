@@ -21,7 +21,7 @@ from rclpy.serialization import deserialize_message
 from cpf_coordination.config import ConfigError
 from cpf_msgs_py import topics
 from cpf_msgs_py.signing import BASE
-from cpf_msgs_py.status_batch import batch_pieces
+from cpf_msgs_py.status_batch import batch_statuses
 from cpf_msgs_py.status_cdr import status_head
 from cpf_msgs_py.yaml_dump import MessageTypeError, get_message_class
 from cpf_sim.keys.key_file import read_keys
@@ -206,15 +206,11 @@ class RecorderNode(Node):
 
         def on_message(data, info):
             try:
-                pieces = batch_pieces(data, most)
+                statuses = batch_statuses(data, most)
             except ValueError:
                 return refuse(data, info)
-            for piece in pieces:
-                try:
-                    i = status_head(piece).vehicle
-                except ValueError:
-                    i = -1
-                if 0 <= i < most:
+            for i, piece in statuses:
+                if i >= 0:
                     topic_of[status_topics[i]].callback(piece, info)
                 else:
                     refuse(piece, info)

@@ -32,7 +32,7 @@ from cpf_msgs_py import topics
 from cpf_msgs_py.acceptance import REASONS, PacketAcceptance
 from cpf_msgs_py.convert import frame_log_msg, packet_to_msg, time_msg
 from cpf_msgs_py.signing import BASE, Trust
-from cpf_msgs_py.status_batch import batch_pieces
+from cpf_msgs_py.status_batch import batch_statuses
 from cpf_msgs_py.status_cdr import StatusHead, status_head
 from cpf_sim.keys.key_file import read_keys
 from cpf_sim.scenario.definition import load_run_scenario
@@ -104,16 +104,12 @@ class RelayNode(Node):
         its head names, so its tag is checked with that vehicle's key (a piece forged for
         another vehicle fails there); a batch that is not one is refused whole."""
         try:
-            pieces = batch_pieces(data, len(self.names))
+            statuses = batch_statuses(data, len(self.names))
         except ValueError:
             self.rejected["malformed"] += 1
             return
-        for piece in pieces:
-            try:
-                i = status_head(piece).vehicle
-            except ValueError:
-                i = -1
-            if 0 <= i < len(self.names):
+        for i, piece in statuses:
+            if i >= 0:
                 self.on_status(self.names[i], piece)
             else:
                 self.rejected["malformed"] += 1
