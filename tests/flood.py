@@ -1,7 +1,8 @@
 """A flooder on a run's ROS domain (spawned by tests/test_floods.py, and by hand to measure):
 
     python tests/flood.py --topic /cpf/step --type cpf_msgs/msg/Step --size 64 \
-        --seconds 10 [--count 200000] [--from-step K] [--readers N] [--best-effort] [--junk]
+        --seconds 10 [--count 200000] [--from-step K] [--readers N] [--best-effort]
+        [--latched] [--junk]
 
 It waits until the run steps (K steps, from /cpf/step) and its writer has matched N readers
 (a message written before a reader matched is never that reader's), then publishes junk of
@@ -48,9 +49,10 @@ def junk(type_name: str, size: int, filler: bool = False) -> bytes:
 
 
 class Flooder(Node):
-    def __init__(self, topic: str, type_name: str, best_effort: bool):
+    def __init__(self, topic: str, type_name: str, best_effort: bool, latched: bool):
         super().__init__("flooder", start_parameter_services=False)
-        qos = topics.lockstep_qos()
+        # a latched topic's readers (transient local) match only a transient-local writer
+        qos = topics.latched_qos() if latched else topics.lockstep_qos()
         if best_effort:
             qos.reliability = ReliabilityPolicy.BEST_EFFORT
         self.pub = self.create_publisher(get_message_class(type_name), topic, qos)
@@ -73,10 +75,11 @@ def main(argv=None) -> int:
     p.add_argument("--from-step", type=int, default=50)
     p.add_argument("--readers", type=int, default=0, help="matched readers to wait for")
     p.add_argument("--best-effort", action="store_true")
+    p.add_argument("--latched", action="store_true", help="a latched topic's writer QoS")
     p.add_argument("--junk", action="store_true", help="filler bytes whatever the type")
     args = p.parse_args(argv)
     rclpy.init()
-    node = Flooder(args.topic, args.type, args.best_effort)
+    node = Flooder(args.topic, args.type, args.best_effort, args.latched)
     loop = LeanLoop([node])
     deadline = time.monotonic() + 120.0
     while (node.step < args.from_step or node.pub.get_subscription_count() < args.readers) \

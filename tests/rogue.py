@@ -343,17 +343,19 @@ def main(argv=None) -> int:
     rogue = Rogue(args.vehicles)
     loop = LeanLoop([rogue])
     deadline = time.monotonic() + 60.0
-    # from step K, and once its writers of the run's own topics matched the run's readers
-    # (the relay or a vehicle or the clock, and the recorder): what a writer sends before a
-    # reader matched it never reaches that reader
+    # from step K, once its writers of the run's own topics matched the run's readers (the
+    # relay or a vehicle or the clock, and the recorder): what a writer sends before a reader
+    # matched it never reaches that reader; and once it holds a round's genuine packets to
+    # replay (a forger that joins late hears the first vehicle's packets late)
     writers = (rogue.packet_pub, rogue.inbox_pub, rogue.step_pub, rogue.ack_pub)
-    while (rogue.step < args.from_step or any(w.get_subscription_count() < 2 for w in writers)) \
-            and time.monotonic() < deadline:
+    per_round = max(1, args.replays // args.rounds)
+    while (rogue.step < args.from_step or any(w.get_subscription_count() < 2 for w in writers)
+           or len(rogue.genuine["packet"]) < per_round) and time.monotonic() < deadline:
         loop.spin_once(0.05)
     print(f"rogue: attacking from step {rogue.step}", file=sys.stderr, flush=True)
     period = args.seconds / args.rounds
     for round_ in range(args.rounds):
-        rogue.attack(round_, max(1, args.replays // args.rounds))
+        rogue.attack(round_, per_round)
         if args.seams:
             rogue.seams()
         if key is not None:

@@ -171,10 +171,17 @@ def run_facts(summary: dict, refused_steps: bool = False) -> dict:
 
 def test_forged_odometry_and_a_flood_on_no_run_topic_change_nothing_of_summary_json(
         run_dir, tmp_path):
+    """No node of a lockstep run reads /<v>/odom: a viewer does, and gets what is forged
+    there too, but the recording's odometry is the vehicles' own, written from their signed
+    statuses (docs/design.md, D40)."""
     reference = inprocess_summary(tmp_path / "inprocess", SHORT)
     launch = Launch([*SHORT, "--clock", "realtime", "--rate", "4"], run_dir)   # 5 s of steps
     domain = launch.wait_for(r"ROS_DOMAIN_ID=(\d+)").group(1)
-    # the forged odometry waits for its reader, the recorder (a vehicle's odometry has no other)
+    viewer = subprocess.Popen([sys.executable, "-m", "cpf_sim.tools.cli", "topic", "echo",
+                               "/auv1/odom"], env={**os.environ, "ROS_DOMAIN_ID": domain},
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
+    # the forged odometry waits for its reader, the viewer
     floods = [Flooder(domain, "--topic", "/auv1/odom", "--type", "nav_msgs/msg/Odometry",
                       "--count", "50", "--from-step", "40", "--readers", "1"),
               Flooder(domain, "--topic", "/cpf_evil/chatter", "--type", "std_msgs/msg/String",
@@ -185,22 +192,24 @@ def test_forged_odometry_and_a_flood_on_no_run_topic_change_nothing_of_summary_j
     finally:
         for f in floods:
             f.close()
+        stop([viewer])
     assert code == 0, err[-2000:]
     assert sent[0]["sent"] == 50 and sent[0]["readers"] >= 1 and sent[1]["sent"] >= 1, sent
     summary = json.loads((run_dir / "summary.json").read_text())
     assert run_facts(summary) == run_facts(reference)
     assert summary["recording"]["rejected"] == {} and summary["recording"]["complete"]
     counts = open_bag(run_dir / "recording").topic_counts()
-    assert "/auv1/odom" not in counts and "/cpf_evil/chatter" not in counts, sorted(counts)
-    # the forged odometry is stored apart, beside the genuine one
-    assert counts["/cpf/unverified/auv1/odom"] > counts["/cpf/unverified/auv2/odom"] > 0
+    assert "/cpf_evil/chatter" not in counts, sorted(counts)
+    assert not [t for t in counts if t.startswith("/cpf/unverified/") and "odom" in t], counts
+    # every vehicle's odometry of every other step (10 Hz of sim time), nothing forged
+    assert counts["/auv1/odom"] == counts["/auv2/odom"] == len(range(0, 401, 2))
     assert summary["recording"]["messages"] == sum(
         n for t, n in counts.items() if not t.startswith(("/cpf/unverified/", "/cpf/rejected/")))
 
 
 @pytest.mark.parametrize("topic, type_name", [
-    ("/cpf/step", "cpf_msgs/msg/Step"), ("/auv1/odom", "nav_msgs/msg/Odometry"),
-    ("/cpf_evil/chatter", "std_msgs/msg/String")], ids=["step", "odom", "new-topic"])
+    ("/cpf/step", "cpf_msgs/msg/Step"), ("/auv1/path", "nav_msgs/msg/Path"),
+    ("/cpf_evil/chatter", "std_msgs/msg/String")], ids=["step", "path", "new-topic"])
 def test_a_flood_of_256_kb_messages_leaves_the_recorder_and_recording_bounded(
         run_dir, tmp_path, topic, type_name):
     """8 s at the flooder's full rate (reliable: as fast as the slowest reader takes them)
@@ -214,7 +223,8 @@ def test_a_flood_of_256_kb_messages_leaves_the_recorder_and_recording_bounded(
     launch.wait_for(r"t = ")
     rss = PeakRss(pid_of("recorder", run_dir))
     flood = Flooder(domain, "--topic", topic, "--type", type_name,
-                    "--size", str(256 * 1024), "--seconds", "8", "--from-step", "20", "--junk")
+                    "--size", str(256 * 1024), "--seconds", "8", "--from-step", "20", "--junk",
+                    *(["--latched"] if topic == "/auv1/path" else []))
     try:
         while launch.proc.poll() is None:
             rss.poll()
@@ -241,7 +251,7 @@ def test_a_flood_of_256_kb_messages_leaves_the_recorder_and_recording_bounded(
         received, stored = filed["malformed"][topic]
         assert received >= 1 and stored <= 100 + received // 1000 + 1, filed
         assert summary["recording"]["rejected"] == {"malformed": received}
-    if topic == "/auv1/odom":            # stored apart: the run's allowance, then the bound
+    if topic == "/auv1/path":            # stored apart: the run's allowance, then the bound
         received, stored = filed["unverified"][topic]
         assert stored < received, filed
 

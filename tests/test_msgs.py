@@ -31,6 +31,7 @@ from cpf_msgs_py.status_cdr import (  # noqa: E402
     path_to_cdr,
     status_from_cdr,
     status_head,
+    status_odometry_cdr,
     status_to_cdr,
 )
 from cpf_msgs_py.step_cdr import StepReader  # noqa: E402
@@ -273,7 +274,7 @@ def test_status_read_from_cdr_equals_the_generated_class_on_every_shape():
     """The analysis' reader and the vehicles' writer (cpf_msgs_py.status_cdr) against rclpy's
     own deserialization and serialization: strings and sequences of every length from 0
     (every alignment of what follows), each sequence its own length, non-finite and
-    signed-zero values, bit for bit."""
+    signed-zero values, bit for bit; and the odometry read from a status as the vehicle's."""
     rng = np.random.default_rng(11)
     specials = [math.nan, math.inf, -math.inf, -0.0, 5e-324, 1e308]
     for case in range(40):
@@ -297,6 +298,10 @@ def test_status_read_from_cdr_equals_the_generated_class_on_every_shape():
         data = serialize_message(m)
         written = bytes(status_to_cdr(VehicleStatus(**fields), name, "w" * (case % 5)))
         assert len(written) <= len(data)       # Fast CDR's buffer may end in unused padding
+        # the recorder's odometry of a lockstep status is the vehicle's own, bit for bit
+        odometry = odometry_to_cdr(VehicleStatus(**fields), name, "o" * (case % 3))
+        assert status_odometry_cdr(data, name, "o" * (case % 3)) == odometry
+        assert status_odometry_cdr(written, name, "o" * (case % 3)) == odometry
         for decoded in (convert.status_fields(deserialize_message(written, VehicleStatusMsg),
                                               dt=DT), status_from_cdr(written, DT)[1]):
             assert_status_equal(VehicleStatus(**fields), VehicleStatus(**decoded))
@@ -311,6 +316,10 @@ def test_status_read_from_cdr_equals_the_generated_class_on_every_shape():
         status_from_cdr(b"\x00\x00" + bytes(300), DT)          # big-endian: not ours
     with pytest.raises(struct.error):
         status_from_cdr(data[:-20], DT)                         # cut short
+    with pytest.raises(ValueError):
+        status_odometry_cdr(b"\x00\x00" + bytes(300), "auv1")
+    with pytest.raises(struct.error):
+        status_odometry_cdr(data[:140], "auv1")
 
 
 def test_a_step_is_read_in_place_for_each_vehicle_of_its_run():

@@ -198,9 +198,9 @@ def test_a_run_with_stopped_echoes_on_odom_and_status_ends_as_without(loopback_o
     apart = {"mode", "wall_s", "rtf", "recording"}      # how the run ran, not what it computed
     assert {k: v for k, v in summary.items() if k not in apart} == \
         json.loads(json.dumps({k: v for k, v in without.items() if k not in apart}))
-    # the recorder still records every odometry message, under the QoS it is offered with
-    # (apart from the authenticated record: odometry carries no tag)
-    odom = bag_info(run_dir / "recording").topic("/cpf/unverified/auv1/odom")
+    # the recording holds the vehicle's odometry, written from its signed status (the
+    # recorder reads no /<v>/odom of a lockstep run: D40), under the QoS the vehicle offers
+    odom = bag_info(run_dir / "recording").topic("/auv1/odom")
     assert odom.count == len(range(0, scenario.n_steps, 2))      # odom_period 0.1 s, 2 steps
     assert [(q["reliability"], q["durability"]) for q in odom.offered_qos_profiles] == \
         [("reliable", "volatile")]

@@ -3,7 +3,8 @@ generated message class: `status_from_cdr(data, dt)` -> (name, the fields of
 `cpf_vehicle.status.VehicleStatus`), equal to `status_fields(deserialize_message(...), dt)`;
 `status_head(data)` reads only its fixed-size head, for the relay and the recorder; and
 `status_to_cdr(status, name)` writes one, which decodes as `status_to_msg(status, name)`,
-and `odometry_to_cdr` and `path_to_cdr` the vehicle's nav_msgs/Odometry and Path likewise.
+and `odometry_to_cdr` and `path_to_cdr` the vehicle's nav_msgs/Odometry and Path likewise
+(`status_odometry_cdr` the odometry of a serialized status, the same bytes).
 
 Why: rebuilding a run reads every status of every step (32 vehicles x 400 steps = 12 800),
 and the generated class's constructor and field setters took ~2/3 of the run folder's
@@ -25,10 +26,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["status_from_cdr", "status_head", "status_to_cdr", "odometry_to_cdr", "path_to_cdr",
-           "StatusHead"]
+__all__ = ["status_from_cdr", "status_head", "status_to_cdr", "odometry_to_cdr",
+           "status_odometry_cdr", "path_to_cdr", "StatusHead"]
 
 _STAMP = struct.Struct("<iI")
+_RAW_STAMP = struct.Struct("<II")          # as written: sec's low 32 bits
 _U32 = struct.Struct("<I")
 _TAIL_DOUBLES = struct.Struct("<3d3d3d6d")     # gamma_dot .. threshold
 _TAIL = struct.Struct("<QQQ?")                 # rx, rx_rejected, odom_stale, saturated
@@ -231,12 +233,35 @@ def odometry_to_cdr(status: Any, name: str, frame_id: str = "world") -> bytes:
     if not math.isfinite(status.t):
         raise ValueError(f"cannot stamp a non-finite time {status.t!r}")
     sec, ns = _stamp(float(status.t))
-    frame, child = frame_id.encode("utf-8") + b"\0", f"{name}/base_link".encode("utf-8") + b"\0"
     w, x, y, z = (float(q) for q in status.orientation)
+    return _odometry((sec & 0xFFFFFFFF, ns), name, frame_id,
+                     (*map(float, status.position), x, y, z, w),
+                     (*map(float, status.linear_velocity), *map(float, status.angular_velocity)))
+
+
+def status_odometry_cdr(data: bytes, name: str, frame_id: str = "world") -> bytes:
+    """`odometry_to_cdr` of the status that a serialized VehicleStatus holds, read in place:
+    its stamp, pose and velocities, bit for bit. The recorder writes a lockstep vehicle's
+    odometry from its signed status (docs/design.md, D40). ValueError or struct.error for
+    bytes that are not one."""
+    head = status_head(data)
+    body = _Body(data)
+    body.pos = 8 + _STATUS_HEAD.size             # the tag and the head
+    sec, ns = body.unpack(_RAW_STAMP, 4)
+    body.string()                                # header.frame_id
+    body.string()                                # name
+    d = body.unpack(_TAIL_DOUBLES, 8)            # gamma_dot .. threshold
+    w, x, y, z = head.orientation
+    return _odometry((sec, ns), name, frame_id, (*head.position, x, y, z, w),
+                     (*head.linear_velocity, *d[6:9]))
+
+
+def _odometry(stamp: tuple, name: str, frame_id: str, pose: tuple, twist: tuple) -> bytes:
+    """stamp (sec's low 32 bits, ns); pose: position, orientation x y z w; twist: linear,
+    angular."""
+    frame, child = frame_id.encode("utf-8") + b"\0", f"{name}/base_link".encode("utf-8") + b"\0"
     return _HEADER + _odometry_layout(len(frame), len(child)).pack(
-        sec & 0xFFFFFFFF, ns, len(frame), frame, len(child), child,
-        *map(float, status.position), x, y, z, w, *_ZERO_COVARIANCE,
-        *map(float, status.linear_velocity), *map(float, status.angular_velocity),
+        *stamp, len(frame), frame, len(child), child, *pose, *_ZERO_COVARIANCE, *twist,
         *_ZERO_COVARIANCE)
 
 

@@ -50,6 +50,17 @@ def odom_topic(vehicle: str) -> str:
     return f"/{vehicle}/odom"
 
 
+# a vehicle's odometry period (s of sim time): the full-rate record is the status, and viewers
+# (RViz, `cpf topic echo`) need no more than 10 Hz
+ODOM_PERIOD = 0.1
+
+
+def odom_every(dt: float) -> int:
+    """A vehicle's own plant's odometry is that of every this many steps (those k with
+    k % odom_every == 0): live on /<v>/odom, and in a lockstep recording (D40)."""
+    return max(1, round(ODOM_PERIOD / dt))
+
+
 def path_topic(vehicle: str) -> str:
     return f"/{vehicle}/path"
 

@@ -22,7 +22,7 @@ from cpf_coordination.config import ConfigError
 from cpf_msgs_py import topics
 from cpf_msgs_py.signing import BASE
 from cpf_msgs_py.status_batch import batch_statuses
-from cpf_msgs_py.status_cdr import status_head
+from cpf_msgs_py.status_cdr import status_head, status_odometry_cdr
 from cpf_msgs_py.yaml_dump import MessageTypeError, get_message_class
 from cpf_sim.keys.key_file import read_keys
 from cpf_sim.modes import ExitStatus
@@ -70,8 +70,7 @@ class RecorderNode(Node):
         self.quiet_s = float(self.declare_parameter("quiet_s", 0.5).value)
         self.finish_timeout_s = float(self.declare_parameter("finish_timeout_s", 30.0).value)
         flush_s = float(self.declare_parameter("flush_s", 0.5).value)
-        # writers of /cpf/statuses (lockstep: one per vehicle process); 0: an async run, whose
-        # vehicles write their /<v>/status
+        # writers of /cpf/statuses (lockstep: one per vehicle process); 0: an async run
         self.status_batches = int(self.declare_parameter("status_batches", 0).value)
         self.scenario = load_run_scenario(file, base_dir)
         keys_file = self.declare_parameter("keys_file", "").value
@@ -104,6 +103,11 @@ class RecorderNode(Node):
         self.viewer = set().union(*(topics.viewer_topics(v) for v in self.names), {topics.TF})
         # /tf: one transform per odometry of each external plant (cpf_sim.ros.plant)
         self.plants = sum(self.scenario.plant(i) is not None for i in range(len(self.names)))
+        # lockstep: the odometry of a vehicle's own plant, written from its status (D40)
+        own = [v for i, v in enumerate(self.names) if self.scenario.plant(i) is None]
+        self.odometry_of = {topics.status_topic(v): topics.odom_topic(v)
+                            for v in (own if self.status_batches else ())}
+        self.odom_every = topics.odom_every(self.scenario.dt)
         for name, type_name in topics.run_topics(self.names, tf=self.plants > 0):
             self._subscribe(name, type_name, topics.recording_qos(latched=name in latched))
         self.final: RunControl | None = None        # the RunControl DONE / ABORTED received
@@ -157,9 +161,10 @@ class RecorderNode(Node):
         else:
             callback = self._callback(t)
         t.callback = callback
-        # a lockstep run's statuses come in the StatusBatches: a reader of /<v>/status would
-        # make every vehicle write it as well (it writes it while it is read, for tools)
-        if not (self.status_batches and name in self.status_topics):
+        # lockstep: statuses come in batches, odometry is written from them; a reader of either
+        # topic would make every vehicle write it (it does while they are read, for tools)
+        if not (self.status_batches and name in self.status_topics
+                or name in self.odometry_of.values()):
             t.sub = self.create_subscription(cls, name, callback, qos, raw=True)
 
     def _callback(self, t: _Topic):
@@ -253,6 +258,11 @@ class RecorderNode(Node):
             return
         t.last = data                           # the end needs the last one
         self.progress.status(vehicle, head.step, head.tx + head.echoes)
+        odom = self.odometry_of.get(t.name)
+        if odom is not None and head.step % self.odom_every == 0:   # the vehicle's bytes (D40)
+            now, target = time.time_ns(), self.topics[odom]
+            self.writer.write(target.channel or self._open_channel(target),
+                              status_odometry_cdr(data, vehicle), now, now)
 
     def report_progress(self) -> None:
         """Ack{step: the last step recorded completely, participant: recorder} whenever it

@@ -3,8 +3,10 @@ is `VehicleRuntime.step`, the same call the in-process runner makes.
 
 On Step k it waits until the relay's Delivery for step k holds the announced packets, runs the
 step, publishes its packets (tagged k and signed with its key), then its status k, which
-acknowledges step k to the relay, and odometry. The status, signed with its key, goes out in
-its process's StatusBatch of step k (`ProcessLink`), once every vehicle of the process ran k.
+acknowledges step k to the relay. The status, signed with its key, goes out in its process's
+StatusBatch of step k (`ProcessLink`), once every vehicle of the process ran k. Its
+`/<v>/status` and `/<v>/odom` are for tools and viewers, written while one reads them; the
+recorder writes the odometry of the recording from the status (D39, D40).
 Every message it reads must carry the base's tag for this vehicle, topic and run (its link key:
 `cpf_msgs_py.signing`), and a Delivery must name it; the packets in a Delivery are those the
 relay found to carry their sender's tag. The rest is refused and counted (docs/interfaces.md,
@@ -66,15 +68,12 @@ class VehicleNodeBase(Node):
         self.vehicle = self.declare_parameter("vehicle", "").value
         keys_file = self.declare_parameter("keys_file", "").value
         recorder = self.declare_parameter("recorder", True).value   # is the run recorded?
-        # the full-rate record is the status; viewers (RViz, `cpf topic echo`) need no more
-        # than 10 Hz of sim time, and it halves the per-step traffic
-        odom_period = self.declare_parameter("odom_period", 0.1).value
         setup = self.setup = load_setup(file, base_dir, self.vehicle, keys_file)
         self.runtime, self.dt = setup.runtime, setup.dt
         self.trust = Trust(setup.keys, setup.names)     # nonce None: a remote vehicle's, until
         self.inbox_topic = topics.inbox_topic(self.vehicle)     # it reads the run's scenario
         self.status_topic = topics.status_topic(self.vehicle)
-        self.odom_every = max(1, round(odom_period / self.dt))
+        self.odom_every = topics.odom_every(self.dt)
         self.step_bytes = topics.step_bytes_max(setup.names)    # a longer Step is junk
         self.done = -1                         # the last step run
 
@@ -221,5 +220,8 @@ class VehicleNode(VehicleNodeBase):
         self.link.add_status(sealed)
         if self.status_pub.get_subscription_count():    # a tool or viewer reads it (D39)
             self.status_pub.publish(sealed)
-        if self.odom_pub is not None and step.step % self.odom_every == 0:
+        # a viewer's odometry, while one reads it: the recorder writes its own from the
+        # status (D40)
+        if self.odom_pub is not None and step.step % self.odom_every == 0 \
+                and self.odom_pub.get_subscription_count():
             self.odom_pub.publish(odometry_to_cdr(status, self.vehicle))
