@@ -3,6 +3,7 @@ barrier with as many processes and against the in-process run.
 
     .venv/bin/python benchmarks/bench_scale.py [--n 3 10 32 64] [--k 1 8 auto] [--hosts local]
                                                [--t-final S] [--graph ring] [--seed S]
+                                               [--before REV] [--repeat R]
 
 Each fleet is `cpf scenario fleet --n N --graph G --seed S` (cpf_sim.scenario.fleet_generator).
 K `auto` is the default layout (`--vehicles-per-process auto`: one vehicle process per core
@@ -19,6 +20,11 @@ markdown row:
   sampled (every 0.5 s) before each exited;
 - vs barrier: ms/step over the bare barrier's (the clock and one do-nothing participant per
   vehicle process plus the relay, bench_distributed.bare_barrier); vs in-process likewise.
+With --before REV each run is followed by the same run on the library of commit REV (a git
+worktree, benchmarks/before.py; the command and its nodes import it), printed as a row of
+hosts "local at REV", then the two ratios (ms/step and CPU, today over REV) and, at the end,
+their medians; the in-process and bare-barrier references are today's. --repeat R takes R
+runs (R pairs) of each layout.
 A run that fails is named, and its run folder is kept (moved out of the temporary folder,
 which goes at the end) and its path printed: the nodes' logs in logs/, the command's stderr in
 command.log. This is a benchmark, not a test: it asserts nothing.
@@ -31,6 +37,7 @@ import math
 import os
 import platform
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -114,15 +121,18 @@ def one_run(argv: list[str]) -> dict:
             "analysis": marks["written"] - marks["returned"]}
 
 
-def distributed(file: Path, t_final: float, workdir: Path, k: str, hosts: str) -> dict | None:
-    """One recorded distributed run of the real command, in a subprocess; None if it failed
-    (its error is printed)."""
-    out = workdir / f"run-k{k}-{hosts}"
+def distributed(file: Path, t_final: float, workdir: Path, k: str, hosts: str,
+                library: Path | None = None) -> dict | None:
+    """One recorded distributed run of the real command, in a subprocess, on this library or
+    on the one in `library` (a commit's src/: the command and every node it starts import it);
+    None if it failed (its error is printed)."""
+    out = workdir / f"run-k{k}-{hosts}" if library is None else \
+        workdir / f"run-k{k}-{hosts}-{library.parent.name}"
     argv = [str(file), "--t-final", str(t_final), "--vehicles-per-process", k,
             "--out", str(out)] + (["--hosts", hosts] if hosts != "local" else [])
     with RssSampler(str(out)) as rss:
         r = subprocess.run([sys.executable, __file__, "--one", json.dumps(argv)],
-                           capture_output=True, text=True)
+                           capture_output=True, text=True, env=library_env(library))
     if r.returncode != 0:
         why = [line for line in r.stderr.splitlines() if "failed" in line or "refused" in line]
         kept = keep_failed(out, r.stderr)
@@ -130,8 +140,25 @@ def distributed(file: Path, t_final: float, workdir: Path, k: str, hosts: str) -
               f"  its run folder (the nodes' logs in logs/, the command's in command.log) is "
               f"kept: {kept}", flush=True)
         return None
+    shutil.rmtree(out)                  # the figures are all it keeps (and --repeat reuses it)
     return {**json.loads(r.stdout.strip().splitlines()[-1]), "rss": rss.peak,
             "cpu": sum(rss.cpu.values())}
+
+
+def library_env(library: Path | None):
+    """The environment of a process that imports the library in `library` (None: this one)."""
+    return os.environ if library is None else {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(library), *filter(None, [os.environ.get("PYTHONPATH")])])}
+
+
+def warm(library: Path, file: Path) -> None:
+    """A short in-process run on the older library, so that its compiled closed loop is in
+    numba's on-disk cache before its first timed run (a fresh worktree has none)."""
+    code = ("import sys; from cpf_sim.inprocess import run_inprocess; from cpf_sim.scenario."
+            "definition import load_scenario; run_inprocess(load_scenario(sys.argv[1], "
+            "t_final=1.0))")
+    subprocess.run([sys.executable, "-c", code, str(file)], env=library_env(library),
+                   check=True, capture_output=True)
 
 
 def keep_failed(out: Path, stderr: str) -> Path:
@@ -169,7 +196,12 @@ def main():
     ap.add_argument("--t-final", type=float, default=20.0)
     ap.add_argument("--graph", default="ring")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--before", metavar="REV",
+                    help="each run also on the library of commit REV, right after it")
+    ap.add_argument("--repeat", type=int, default=1, metavar="R",
+                    help="R runs of each layout (with --before: R alternating pairs)")
     args = ap.parse_args()
+    from before import worktree
     from bench_distributed import bare_barrier
     from cpf_sim.inprocess import run_inprocess
     from cpf_sim.launch.options import RunOptions
@@ -180,6 +212,8 @@ def main():
           f"{platform.python_version()}; load average before: {os.getloadavg()[0]:.2f}; "
           f"fleets: {args.graph} graph, seed {args.seed}, t_final {args.t_final:g} s")
     print("| " + " | ".join(COLUMNS) + " |\n|" + "---|" * len(COLUMNS), flush=True)
+    library = worktree(args.before) / "src" if args.before else None
+    ratios: list[tuple[float, float]] = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.n:
             work = Path(tmp) / f"n{n}"
@@ -189,6 +223,8 @@ def main():
                                            sort_keys=False))
             scenario = load_scenario(file, t_final=args.t_final)
             _, inproc = run_inprocess(scenario)
+            if library is not None:
+                warm(library, file)
             barriers = {}
             for asked in args.k:
                 k = RunOptions(vehicles_per_process=None if asked == "auto" else int(asked),
@@ -198,14 +234,40 @@ def main():
                     barriers[procs] = bare_barrier(
                         scenario, [f"participant{i}" for i in range(procs + 1)], work)
                 for h in args.hosts:
-                    run = distributed(file, args.t_final, work, asked, h)
-                    if run is not None:
-                        print("| " + " | ".join(row(scenario, (asked, k), h, run, barriers[procs],
-                                                    inproc)) + " |", flush=True)
+                    for _ in range(args.repeat):
+                        runs = [(h, distributed(file, args.t_final, work, asked, h))]
+                        if library is not None:
+                            # the same layout, by number (an older command may not know auto)
+                            runs.append((f"{h} at {args.before}", distributed(
+                                file, args.t_final, work, str(k), h, library)))
+                        report(runs, (scenario, (asked, k), barriers[procs], inproc), ratios)
             print(f"  N = {n}: in-process {inproc / scenario.n_steps * 1e3:.2f} ms/step; "
                   "bare barrier " + ", ".join(
                       f"{p + 1} participants {w / scenario.n_steps * 1e3:.2f} ms/step"
                       for p, w in barriers.items()), flush=True)
+    if ratios:
+        print(f"against {args.before}, median of {len(ratios)} pairs: ms/step "
+              f"{statistics.median(r[0] for r in ratios):.2f}×, CPU "
+              f"{statistics.median(r[1] for r in ratios):.2f}×")
+
+
+def report(runs: list[tuple[str, dict | None]], reference: tuple, ratios: list) -> None:
+    """The rows of a run (and of the same run on the older library: then its ratios, kept
+    in `ratios`); `reference`: (scenario, layout, barrier, in-process) as `row` takes them."""
+    scenario, layout, barrier, inproc = reference
+    for label, run in runs:
+        if run is not None:
+            print("| " + " | ".join(row(scenario, layout, label, run, barrier, inproc)) + " |",
+                  flush=True)
+    if len(runs) == 2 and runs[0][1] is not None and runs[1][1] is not None:
+        ratios.append(ratio(runs[0][1], runs[1][1]))
+        print(f"  against {runs[1][0].split(' at ')[1]}: ms/step {ratios[-1][0]:.2f}×, "
+              f"CPU {ratios[-1][1]:.2f}×", flush=True)
+
+
+def ratio(after: dict, before: dict) -> tuple[float, float]:
+    """(stepping wall, node CPU) of a run over those of the same run on the older library."""
+    return after["wall"] / before["wall"], after["cpu"] / before["cpu"]
 
 
 if __name__ == "__main__":
