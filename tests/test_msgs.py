@@ -318,8 +318,8 @@ def test_status_read_from_cdr_equals_the_generated_class_on_every_shape():
         status_from_cdr(data[:-20], DT)                         # cut short
     with pytest.raises(ValueError):
         status_odometry_cdr(b"\x00\x00" + bytes(300), "auv1")
-    with pytest.raises(struct.error):
-        status_odometry_cdr(data[:140], "auv1")
+    with pytest.raises(ValueError):
+        status_odometry_cdr(data[:140], "auv1")                 # cut short
 
 
 def test_a_step_is_read_in_place_for_each_vehicle_of_its_run():

@@ -242,15 +242,18 @@ def odometry_to_cdr(status: Any, name: str, frame_id: str = "world") -> bytes:
 def status_odometry_cdr(data: bytes, name: str, frame_id: str = "world") -> bytes:
     """`odometry_to_cdr` of the status that a serialized VehicleStatus holds, read in place:
     its stamp, pose and velocities, bit for bit. The recorder writes a lockstep vehicle's
-    odometry from its signed status (docs/design.md, D40). ValueError or struct.error for
-    bytes that are not one."""
+    odometry from its signed status (docs/design.md, D40). ValueError for bytes that are not
+    one."""
     head = status_head(data)
     body = _Body(data)
     body.pos = 8 + _STATUS_HEAD.size             # the tag and the head
-    sec, ns = body.unpack(_RAW_STAMP, 4)
-    body.string()                                # header.frame_id
-    body.string()                                # name
-    d = body.unpack(_TAIL_DOUBLES, 8)            # gamma_dot .. threshold
+    try:
+        sec, ns = body.unpack(_RAW_STAMP, 4)
+        body.string()                            # header.frame_id
+        body.string()                            # name
+        d = body.unpack(_TAIL_DOUBLES, 8)        # gamma_dot .. threshold
+    except (struct.error, UnicodeDecodeError) as e:
+        raise ValueError(f"not a whole VehicleStatus: {e}") from None
     w, x, y, z = head.orientation
     return _odometry((sec, ns), name, frame_id, (*head.position, x, y, z, w),
                      (*head.linear_velocity, *d[6:9]))

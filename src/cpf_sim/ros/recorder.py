@@ -104,9 +104,9 @@ class RecorderNode(Node):
         # /tf: one transform per odometry of each external plant (cpf_sim.ros.plant)
         self.plants = sum(self.scenario.plant(i) is not None for i in range(len(self.names)))
         # lockstep: the odometry of a vehicle's own plant, written from its status (D40)
-        own = [v for i, v in enumerate(self.names) if self.scenario.plant(i) is None]
-        self.odometry_of = {topics.status_topic(v): topics.odom_topic(v)
-                            for v in (own if self.status_batches else ())}
+        self.odometry_of = {topics.status_topic(v): topics.odom_topic(v) for i, v in
+                            enumerate(self.names if self.status_batches else ())
+                            if self.scenario.plant(i) is None}
         self.odom_every = topics.odom_every(self.scenario.dt)
         for name, type_name in topics.run_topics(self.names, tf=self.plants > 0):
             self._subscribe(name, type_name, topics.recording_qos(latched=name in latched))
@@ -194,9 +194,8 @@ class RecorderNode(Node):
 
     def _batch_callback(self, t: _Topic):
         """A vehicle process's StatusBatch: each piece goes to the status topic of the vehicle
-        its head names, as if it came on `/<v>/status` (the same checks, and the recording
-        holds it there). A batch that is not one, or a piece of no vehicle, is refused,
-        counted, and stored within the bound under `/cpf/rejected/malformed/cpf/statuses`."""
+        its head names, as if it came on `/<v>/status` (the same checks and channel); a batch
+        that is not one, or a piece of no vehicle, is refused, counted and filed (bounded)."""
         write, open_channel, now = self.writer.write, self._open_channel, time.time_ns
         keep, count, most = self.bound.keep, self.floods.count, len(self.names)
         topic_of, status_topics = self.topics, self.status_topics     # those made after it
@@ -252,17 +251,18 @@ class RecorderNode(Node):
         self.steps += 1
 
     def _on_status(self, t: _Topic, vehicle: str, data: bytes) -> None:
+        odom = self.odometry_of.get(t.name)
         try:                                    # decoding every status would cost the run
-            head = status_head(data)
+            head = status_head(data)            # and the odometry the vehicle's bytes (D40)
+            odometry = status_odometry_cdr(data, vehicle) \
+                if odom is not None and head.step % self.odom_every == 0 else None
         except ValueError:                      # only unchecked (no keys): not a status
             return
         t.last = data                           # the end needs the last one
         self.progress.status(vehicle, head.step, head.tx + head.echoes)
-        odom = self.odometry_of.get(t.name)
-        if odom is not None and head.step % self.odom_every == 0:   # the vehicle's bytes (D40)
+        if odometry is not None:
             now, target = time.time_ns(), self.topics[odom]
-            self.writer.write(target.channel or self._open_channel(target),
-                              status_odometry_cdr(data, vehicle), now, now)
+            self.writer.write(target.channel or self._open_channel(target), odometry, now, now)
 
     def report_progress(self) -> None:
         """Ack{step: the last step recorded completely, participant: recorder} whenever it
