@@ -345,12 +345,14 @@ def main(argv=None) -> int:
     deadline = time.monotonic() + 60.0
     # from step K, once its writers of the run's own topics matched the run's readers (the
     # relay or a vehicle or the clock, and the recorder): what a writer sends before a reader
-    # matched it never reaches that reader; and once it holds a round's genuine packets to
-    # replay (a forger that joins late hears the first vehicle's packets late)
+    # matched it never reaches that reader; once it holds a round's genuine packets to replay
+    # (a forger that joins late hears the first vehicle's packets late); and, as a holder, the
+    # run's nonce (its latched scenario, which discovery may bring late on a busy machine)
     writers = (rogue.packet_pub, rogue.inbox_pub, rogue.step_pub, rogue.ack_pub)
     per_round = max(1, args.replays // args.rounds)
     while (rogue.step < args.from_step or any(w.get_subscription_count() < 2 for w in writers)
-           or len(rogue.genuine["packet"]) < per_round) and time.monotonic() < deadline:
+           or len(rogue.genuine["packet"]) < per_round
+           or key is not None and rogue.run_facts() is None) and time.monotonic() < deadline:
         loop.spin_once(0.05)
     print(f"rogue: attacking from step {rogue.step}", file=sys.stderr, flush=True)
     period = args.seconds / args.rounds
