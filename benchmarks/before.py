@@ -13,7 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-__all__ = ["EMIT", "emit", "measured", "worktree"]
+__all__ = ["EMIT", "emit", "library_env", "measured", "worktree"]
 
 ROOT = Path(__file__).resolve().parents[1]
 EMIT = "--emit-json"
@@ -30,13 +30,20 @@ def worktree(rev: str) -> Path:
     return tree
 
 
+def library_env(library: Path | None) -> dict:
+    """The environment of a process that imports the library in `library` (a tree's src/;
+    None: this one), it and every process it starts."""
+    if library is None:
+        return dict(os.environ)
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(library), *filter(None, [os.environ.get("PYTHONPATH")])])}
+
+
 def measured(rev: str, script: str, argv: list[str]) -> dict:
     """The figures of `script argv` run on the library of commit `rev`."""
     tree = worktree(rev)
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [str(tree / "src"), *filter(None, [os.environ.get("PYTHONPATH")])])}
-    proc = subprocess.run([sys.executable, script, *argv, EMIT], env=env, cwd=ROOT,
-                          capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, script, *argv, EMIT], env=library_env(tree / "src"),
+                          cwd=ROOT, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"{script} on {rev} failed:\n{proc.stderr[-2000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])

@@ -47,6 +47,8 @@ from pathlib import Path
 
 import yaml
 
+from before import library_env, worktree  # benchmarks/ is no package: run as a script there
+
 COLUMNS = ("N", "K", "hosts", "processes", "ms/step", "RTF", "vs barrier", "vs in-process",
            "start-up s", "end s", "analysis s", "RSS MiB", "CPU s")
 
@@ -145,12 +147,6 @@ def distributed(file: Path, t_final: float, workdir: Path, k: str, hosts: str,
             "cpu": sum(rss.cpu.values())}
 
 
-def library_env(library: Path | None):
-    """The environment of a process that imports the library in `library` (None: this one)."""
-    return os.environ if library is None else {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [str(library), *filter(None, [os.environ.get("PYTHONPATH")])])}
-
-
 def warm(library: Path, file: Path) -> None:
     """A short in-process run on the older library, so that its compiled closed loop is in
     numba's on-disk cache before its first timed run (a fresh worktree has none)."""
@@ -201,7 +197,6 @@ def main():
     ap.add_argument("--repeat", type=int, default=1, metavar="R",
                     help="R runs of each layout (with --before: R alternating pairs)")
     args = ap.parse_args()
-    from before import worktree
     from bench_distributed import bare_barrier
     from cpf_sim.inprocess import run_inprocess
     from cpf_sim.launch.options import RunOptions
